@@ -1,0 +1,71 @@
+"""``robot-control``: the embedded mode (no ROS needed).
+
+    robot-control run CONFIG.yaml [--duration S] [--record OUT.mcap] [--plot OUT.png]
+    robot-control robots
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from robot_control.errors import RobotControlError
+
+
+def _run(args: argparse.Namespace) -> int:
+    from robot_control.plotting import final_error, plot_run
+    from robot_control.runner import run
+    from robot_control.scenario import load_scenario
+    scenario = load_scenario(args.config)
+    log = run(scenario, args.duration, record=args.record)
+    print(f'ran {scenario.controller_name} on {scenario.sim.get("robot", "single_link")} for '
+          f'{args.duration:g} s of sim time ({len(log.time)} ticks)')
+    print('final error [rad]: ' + ' '.join(f'{e:+.5f}' for e in final_error(log)))
+    if log.rejected_commands:
+        print(f'rejected commands: {log.rejected_commands}')
+    if args.record:
+        print(f'bag:  {Path(args.record).resolve()}')
+    if args.plot:
+        print(f'plot: {plot_run(log, args.plot, Path(args.config).stem).resolve()}')
+    return 0
+
+
+def _robots(args: argparse.Namespace) -> int:
+    from sim_bridge.robots import ROBOTS, build_robot
+    for name in ROBOTS:
+        _, description = build_robot(name)
+        motors = ', '.join(f'r={m.gear_ratio:g}' for m in description.motors)
+        print(f'{name:15s} joints={",".join(description.joint_names)} motors: {motors}'
+              f'{"  F/T sensor" if description.has_ft_sensor else ""}')
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command line."""
+    top = argparse.ArgumentParser(prog='robot-control', description=__doc__.splitlines()[0])
+    sub = top.add_subparsers(dest='command', required=True)
+    run_p = sub.add_parser('run', help='run a scenario (plant + controller) in lockstep')
+    run_p.add_argument('config', help='ROS 2 parameter file (config/*.yaml)')
+    run_p.add_argument('--duration', type=float, default=2.0, help='sim seconds (default 2)')
+    run_p.add_argument('--record', help='write an MCAP bag here')
+    run_p.add_argument('--plot', help='write a PNG plot here')
+    run_p.set_defaults(func=_run)
+    robots_p = sub.add_parser('robots', help='list the robots')
+    robots_p.set_defaults(func=_robots)
+    return top
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; errors of the user's making print one line and exit 2."""
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except RobotControlError as error:
+        print(f'robot-control: error: {error}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

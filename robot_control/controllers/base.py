@@ -1,0 +1,67 @@
+"""The controller contract: explicit state, validated gains swapped in between ticks.
+
+A controller is built from the robot description (pure data) and its parameters; ``update``
+takes the measurement at t_k, the reference sample and the period and returns motor volts to
+hold over [t_k, t_k+1). ``set_parameters`` validates the whole new set (ranges, then the
+controller's own stability rules) and swaps it in only when every rule passes.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from robot_control.model import RobotDescription
+from robot_control.params import ParamTable
+from robot_control.references import sample_reference
+from robot_control.signals import Measurement, ReferenceSample
+
+
+class Controller(ABC):
+    """Base of every control law; subclasses declare NODE_NAME and PARAMETERS."""
+
+    NODE_NAME: ClassVar[str]
+    PARAMETERS: ClassVar[ParamTable]
+
+    def __init__(self, robot: RobotDescription, parameters: Mapping[str, Any] | None = None
+                 ) -> None:
+        self.robot = robot
+        values = self.PARAMETERS.resolve(dict(parameters or {}), robot.n_joints,
+                                         where=self.NODE_NAME)
+        self.check(values)
+        self.values = values
+        self.last_state: dict[str, np.ndarray] = {}
+        self.reset()
+
+    def check(self, values: Mapping[str, Any]) -> None:
+        """Raise GainError when ``values`` break a rule beyond the declared ranges."""
+
+    def set_parameters(self, changes: Mapping[str, Any]) -> None:
+        """Validate ``changes`` with the rest of the set; apply all of them or none."""
+        candidate = self.PARAMETERS.update(self.values, changes, self.robot.n_joints)
+        self.check(candidate)
+        self.on_gains_changed(self.values, candidate)
+        self.values = candidate
+
+    def on_gains_changed(self, old: Mapping[str, Any], new: Mapping[str, Any]) -> None:
+        """Hook to keep the output continuous across a gain change (bumpless transfer)."""
+
+    def reference(self, time: float) -> ReferenceSample:
+        """The built-in reference signal at ``time``."""
+        return sample_reference(self.values, time)
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Clear integrators, filters and estimates."""
+
+    @abstractmethod
+    def update(self, measurement: Measurement, reference: ReferenceSample, dt: float
+               ) -> np.ndarray:
+        """Motor voltages for the next period."""
+
+    def saturate(self, voltage: np.ndarray) -> np.ndarray:
+        """Clip to the drives' +-V_max."""
+        limit = self.robot.voltage_limits
+        return np.clip(voltage, -limit, limit)

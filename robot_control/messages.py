@@ -1,0 +1,91 @@
+"""ROS 2 messages as plain dicts: built once here, written to bags or copied into rclpy objects.
+
+Field names and types follow the Jazzy definitions (sensor_msgs/JointState,
+std_msgs/Float64MultiArray, geometry_msgs/WrenchStamped, trajectory_msgs/JointTrajectory).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from robot_control.signals import Measurement, ReferenceSample
+
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+FLOAT64_ARRAY = 'std_msgs/msg/Float64MultiArray'
+WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+JOINT_TRAJECTORY = 'trajectory_msgs/msg/JointTrajectory'
+
+TOPIC_JOINT_STATES = '/joint_states'
+TOPIC_MOTOR_VOLTAGE = '/motor_voltage'
+TOPIC_WRENCH = '/wrench'
+
+
+def desired_topic(controller: str) -> str:
+    """Where a controller publishes the reference sample it used at each tick."""
+    return f'/{controller}/desired'
+
+
+def nanoseconds(time: float) -> int:
+    """Sim time in integer nanoseconds (the bag's log time)."""
+    return int(round(time * 1e9))
+
+
+def stamp(time: float) -> dict[str, int]:
+    """builtin_interfaces/Time."""
+    sec, nanosec = divmod(nanoseconds(time), 1_000_000_000)
+    return {'sec': sec, 'nanosec': nanosec}
+
+
+def seconds(stamp_msg: Any) -> float:
+    """builtin_interfaces/Time (dict or object) to float seconds."""
+    get = stamp_msg.get if isinstance(stamp_msg, dict) else stamp_msg.__getattribute__
+    return get('sec') + get('nanosec') * 1e-9
+
+
+def joint_state(measurement: Measurement) -> dict[str, Any]:
+    """sensor_msgs/JointState from encoder-derived positions/velocities and current-derived effort."""
+    return {'header': {'stamp': stamp(measurement.time), 'frame_id': ''},
+            'name': list(measurement.names),
+            'position': measurement.position.tolist(),
+            'velocity': measurement.velocity.tolist(),
+            'effort': measurement.effort.tolist()}
+
+
+def float64_array(values: Sequence[float] | np.ndarray, labels: Sequence[str] = ()
+                  ) -> dict[str, Any]:
+    """std_msgs/Float64MultiArray, one dimension labelled with ``labels`` (may be empty)."""
+    values = [float(v) for v in values]
+    dims = [{'label': ','.join(labels), 'size': len(values), 'stride': len(values)}] \
+        if labels else []
+    return {'layout': {'dim': dims, 'data_offset': 0}, 'data': values}
+
+
+def wrench_stamped(time: float, frame: str, wrench: np.ndarray) -> dict[str, Any]:
+    """geometry_msgs/WrenchStamped from (force, torque)."""
+    fx, fy, fz, tx, ty, tz = (float(v) for v in wrench)
+    return {'header': {'stamp': stamp(time), 'frame_id': frame},
+            'wrench': {'force': {'x': fx, 'y': fy, 'z': fz},
+                       'torque': {'x': tx, 'y': ty, 'z': tz}}}
+
+
+def desired_point(time: float, joint_names: Sequence[str], reference: ReferenceSample
+                  ) -> dict[str, Any]:
+    """trajectory_msgs/JointTrajectory holding the one reference sample used at ``time``."""
+    return {'header': {'stamp': stamp(time), 'frame_id': ''},
+            'joint_names': list(joint_names),
+            'points': [{'positions': reference.position.tolist(),
+                        'velocities': reference.velocity.tolist(),
+                        'accelerations': reference.acceleration.tolist(),
+                        'effort': [],
+                        'time_from_start': {'sec': 0, 'nanosec': 0}}]}
+
+
+def reference_from_point(point: Any) -> ReferenceSample:
+    """The inverse of ``desired_point`` for one trajectory point (dict or object)."""
+    get = point.get if isinstance(point, dict) else point.__getattribute__
+    position = np.asarray(get('positions'), dtype=float)
+    velocity = np.asarray(get('velocities') or np.zeros_like(position), dtype=float)
+    acceleration = np.asarray(get('accelerations') or np.zeros_like(position), dtype=float)
+    return ReferenceSample(position, velocity, acceleration)

@@ -1,0 +1,178 @@
+"""Parameters declared once: name, unit, range, description, default.
+
+The same declaration gives the ROS node its ParameterDescriptors (see ``nodes``) and gives
+every consumer -- node, embedded runner, replay -- one validation routine, so a value that the
+node would refuse is refused everywhere, with the same message.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
+
+from robot_control.errors import ConfigError, GainError
+
+Value = Any  # bool | int | float | str | list[float] | list[str]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter.
+
+    ``per_joint`` parameters are lists with one float per joint; a single number is broadcast.
+    ``runtime`` says whether the value may change while the node runs (ROS read_only otherwise).
+    """
+
+    name: str
+    default: Value
+    unit: str
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] | None = None
+    per_joint: bool = False
+    runtime: bool = True
+    strict_minimum: bool = False
+
+    @property
+    def kind(self) -> type:
+        """Python type of one element of the value."""
+        if self.per_joint:
+            return float
+        return type(self.default)
+
+    def describe(self) -> str:
+        """One line for descriptors and the README: description, unit and range."""
+        text = self.description
+        if self.unit:
+            text += f' [{self.unit}]'
+        if self.choices:
+            text += f' one of {", ".join(self.choices)}'
+        elif self.minimum is not None or self.maximum is not None:
+            low = '-inf' if self.minimum is None else f'{self.minimum:g}'
+            high = 'inf' if self.maximum is None else f'{self.maximum:g}'
+            text += f' range [{low}, {high}]'
+        return text
+
+    def validate(self, value: Value, n_joints: int | None = None) -> Value:
+        """Return the normalised value, or raise GainError naming this parameter and the rule."""
+        if self.per_joint:
+            values = [value] if isinstance(value, (int, float)) and not isinstance(value, bool) \
+                else value
+            if not isinstance(values, Sequence) or isinstance(values, str):
+                raise GainError(f'{self.name}: expected a number or a list of numbers, '
+                                f'got {value!r}')
+            if len(values) == 0 and self.default == []:
+                return []  # unset: the consumer's own default (e.g. the MJCF value)
+            if n_joints is not None and len(values) == 1 and n_joints > 1:
+                values = list(values) * n_joints
+            if n_joints is not None and len(values) != n_joints:
+                raise GainError(f'{self.name}: expected {n_joints} values (one per joint), '
+                                f'got {len(values)}')
+            return [self._check_number(v) for v in values]
+        if isinstance(self.default, bool):
+            if not isinstance(value, bool):
+                raise GainError(f'{self.name}: expected true or false, got {value!r}')
+            return value
+        if isinstance(self.default, str):
+            if not isinstance(value, str):
+                raise GainError(f'{self.name}: expected a string, got {value!r}')
+            if self.choices and value not in self.choices:
+                raise GainError(f'{self.name}={value!r} is not one of {", ".join(self.choices)}')
+            return value
+        if isinstance(self.default, int):
+            if isinstance(value, bool) or not isinstance(value, int):
+                if isinstance(value, float) and value.is_integer():
+                    value = int(value)
+                else:
+                    raise GainError(f'{self.name}: expected an integer, got {value!r}')
+            return int(self._check_number(value))
+        return self._check_number(value)
+
+    def _check_number(self, value: Any) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise GainError(f'{self.name}: expected a number, got {value!r}')
+        number = float(value)
+        if not math.isfinite(number):
+            raise GainError(f'{self.name}={number} is not finite')
+        if self.minimum is not None:
+            if self.strict_minimum and number <= self.minimum:
+                raise GainError(f'{self.name}={number:g} must be > {self.minimum:g}')
+            if number < self.minimum:
+                raise GainError(f'{self.name}={number:g} is below the minimum {self.minimum:g}')
+        if self.maximum is not None and number > self.maximum:
+            raise GainError(f'{self.name}={number:g} is above the maximum {self.maximum:g}')
+        return number
+
+
+@dataclass(frozen=True)
+class ParamTable:
+    """An ordered set of ParamSpecs for one node."""
+
+    specs: tuple[ParamSpec, ...]
+    _index: dict[str, ParamSpec] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, '_index', {s.name: s for s in self.specs})
+
+    def __getitem__(self, name: str) -> ParamSpec:
+        return self._index[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._index
+
+    def __iter__(self):
+        return iter(self.specs)
+
+    def defaults(self) -> dict[str, Value]:
+        """Every parameter at its default."""
+        return {s.name: s.default for s in self.specs}
+
+    def resolve(self, given: Mapping[str, Value], n_joints: int | None = None,
+                where: str = 'parameters') -> dict[str, Value]:
+        """Defaults overlaid with ``given`` (flat, dotted names), all validated.
+
+        An unknown name raises ConfigError naming it; a bad value raises GainError.
+        """
+        unknown = [name for name in given if name not in self._index]
+        if unknown:
+            known = ', '.join(s.name for s in self.specs)
+            raise ConfigError(f'{where}: unknown parameter {unknown[0]!r} (known: {known})')
+        values = self.defaults()
+        values.update(given)
+        return {s.name: s.validate(values[s.name], n_joints) for s in self.specs}
+
+    def update(self, current: Mapping[str, Value], changes: Mapping[str, Value],
+               n_joints: int | None = None) -> dict[str, Value]:
+        """Current values with ``changes`` applied and validated; ``current`` is not modified."""
+        for name in changes:
+            if name not in self._index:
+                raise GainError(f'unknown parameter {name!r}')
+            if not self._index[name].runtime:
+                raise GainError(f'{name} cannot change at run time (restart the node)')
+        merged = dict(current)
+        merged.update({n: self._index[n].validate(v, n_joints) for n, v in changes.items()})
+        return merged
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested YAML mappings to ROS-style dotted names: {'wall': {'k': 1}} -> {'wall.k': 1}."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, f'{name}.'))
+        else:
+            flat[name] = value
+    return flat
+
+
+def table(specs: Iterable[ParamSpec]) -> ParamTable:
+    """Build a ParamTable from specs, refusing duplicate names."""
+    specs = tuple(specs)
+    names = [s.name for s in specs]
+    duplicates = {n for n in names if names.count(n) > 1}
+    if duplicates:
+        raise ValueError(f'duplicate parameter names: {sorted(duplicates)}')
+    return ParamTable(specs)

@@ -1,0 +1,129 @@
+"""The embedded runner: plant and controller in one process, in lockstep, optionally recorded.
+
+Per tick k: measure at t_k, sample the reference, compute the command, record, then hold the
+command over [t_k, t_k+1) -- the same contract the ROS graph follows in lockstep mode, so both
+produce the same numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from robot_control import messages as msgs
+from robot_control.bag import BagWriter
+from robot_control.controllers import CONTROLLERS, Controller
+from robot_control.errors import CommandError
+from robot_control.scenario import Scenario
+from robot_control.signals import Measurement
+
+
+@dataclass
+class RunLog:
+    """Arrays of one run, one row per tick."""
+
+    names: tuple[str, ...]
+    joint_names: tuple[str, ...]
+    time: list[float] = field(default_factory=list)
+    position: list[np.ndarray] = field(default_factory=list)
+    velocity: list[np.ndarray] = field(default_factory=list)
+    current: list[np.ndarray] = field(default_factory=list)
+    command: list[np.ndarray] = field(default_factory=list)
+    desired: list[np.ndarray] = field(default_factory=list)
+    wrench: list[np.ndarray] = field(default_factory=list)
+    rejected_commands: int = 0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every column as a numpy array."""
+        out = {k: np.asarray(getattr(self, k)) for k in
+               ('time', 'position', 'velocity', 'current', 'command', 'desired')}
+        if self.wrench:
+            out['wrench'] = np.asarray(self.wrench)
+        return out
+
+
+class BagRecorder:
+    """Writes the topics the ROS graph carries, stamped with sim time."""
+
+    def __init__(self, path: str | Path, controller: str, has_wrench: bool) -> None:
+        self.bag = BagWriter(path)
+        self.desired = msgs.desired_topic(controller)
+        self.bag.add_topic(msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE)
+        self.bag.add_topic(msgs.TOPIC_MOTOR_VOLTAGE, msgs.FLOAT64_ARRAY)
+        self.bag.add_topic(self.desired, msgs.JOINT_TRAJECTORY)
+        if has_wrench:
+            self.bag.add_topic(msgs.TOPIC_WRENCH, msgs.WRENCH_STAMPED)
+
+    def tick(self, measurement: Measurement, frame: str, joint_names: tuple[str, ...],
+             motor_names: tuple[str, ...], reference: Any, command: np.ndarray) -> None:
+        """Record one tick: measurement, wrench, reference sample, command."""
+        t = msgs.nanoseconds(measurement.time)
+        self.bag.write(msgs.TOPIC_JOINT_STATES, msgs.joint_state(measurement), t)
+        if measurement.wrench is not None:
+            self.bag.write(msgs.TOPIC_WRENCH,
+                           msgs.wrench_stamped(measurement.time, frame, measurement.wrench), t)
+        self.bag.write(self.desired, msgs.desired_point(measurement.time, joint_names,
+                                                        reference), t)
+        self.bag.write(msgs.TOPIC_MOTOR_VOLTAGE, msgs.float64_array(command, motor_names), t)
+
+    def close(self) -> None:
+        """Finish the bag."""
+        self.bag.close()
+
+
+def build(scenario: Scenario, edit: Callable | None = None) -> tuple[Any, Controller]:
+    """Plant and controller of a scenario."""
+    from sim_bridge.plant import Plant
+    plant = Plant(scenario.sim, edit)
+    controller = CONTROLLERS[scenario.controller_name](plant.description, scenario.controller)
+    return plant, controller
+
+
+def run(scenario: Scenario, duration: float, record: str | Path | None = None,
+        edit: Callable | None = None,
+        on_tick: Callable[[Any, Controller, int], None] | None = None) -> RunLog:
+    """Run ``duration`` seconds of sim time; ``on_tick(plant, controller, k)`` may intervene."""
+    plant, controller = build(scenario, edit)
+    robot = plant.description
+    dt = plant.parameters['control_period']
+    ticks = int(round(duration / dt))
+    log = RunLog(robot.measured_names, robot.joint_names)
+    recorder = BagRecorder(record, scenario.controller_name, robot.has_ft_sensor) \
+        if record else None
+    try:
+        for k in range(ticks):
+            if on_tick is not None:
+                on_tick(plant, controller, k)
+            measurement = plant.measure()
+            reference = controller.reference(measurement.time)
+            command = controller.update(measurement, reference, dt)
+            try:
+                plant.command(command)
+            except CommandError:
+                log.rejected_commands += 1
+            if recorder is not None:
+                recorder.tick(measurement, robot.ft_frame, robot.joint_names,
+                              robot.motor_joint_names, reference, command)
+            log.time.append(measurement.time)
+            log.position.append(measurement.position)
+            log.velocity.append(measurement.velocity)
+            log.current.append(measurement.current)
+            log.command.append(np.asarray(command, dtype=float))
+            log.desired.append(reference.position)
+            if measurement.wrench is not None:
+                log.wrench.append(measurement.wrench)
+            plant.step()
+    finally:
+        if recorder is not None:
+            recorder.close()
+    return log
+
+
+def run_parameters(scenario: Scenario, sim: Mapping[str, Any] | None = None,
+                   controller: Mapping[str, Any] | None = None) -> Scenario:
+    """A copy of ``scenario`` with some parameters replaced (for tests and sweeps)."""
+    return Scenario(scenario.path, {**scenario.sim, **(sim or {})}, scenario.controller_name,
+                    {**scenario.controller, **(controller or {})}, scenario.extra)

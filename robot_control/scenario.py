@@ -1,0 +1,81 @@
+"""Scenario files: ROS 2 parameter files (``node_name: ros__parameters: ...``).
+
+The embedded runner reads the very files the nodes get with ``--params-file``: one
+``sim_bridge`` section and one controller section named after its node.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from robot_control.errors import ConfigError
+from robot_control.params import flatten
+
+SIM_SECTION = 'sim_bridge'
+RECORDER_SECTION = 'recorder'
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The parsed file: flat (dotted) parameters per node."""
+
+    path: Path | None
+    sim: Mapping[str, Any]
+    controller_name: str
+    controller: Mapping[str, Any]
+    extra: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+
+def _section(document: Mapping[str, Any], node: str, where: str) -> dict[str, Any]:
+    body = document[node]
+    if not isinstance(body, Mapping) or 'ros__parameters' not in body:
+        raise ConfigError(f'{where}: {node}: expected a "ros__parameters" mapping')
+    params = body['ros__parameters']
+    if not isinstance(params, Mapping):
+        raise ConfigError(f'{where}: {node}.ros__parameters must be a mapping')
+    return flatten(params)
+
+
+def parse_scenario(document: Any, where: str = '<scenario>', path: Path | None = None
+                   ) -> Scenario:
+    """Check the structure and split the sections; the parameters are validated by consumers."""
+    from robot_control.controllers import CONTROLLERS
+    if not isinstance(document, Mapping):
+        raise ConfigError(f'{where}: expected a mapping of node names')
+    names = [str(k).lstrip('/') for k in document]
+    document = {str(k).lstrip('/'): v for k, v in document.items()}
+    if SIM_SECTION not in names:
+        raise ConfigError(f'{where}: missing the "{SIM_SECTION}" section')
+    controllers = [n for n in names if n in CONTROLLERS]
+    unknown = [n for n in names if n not in CONTROLLERS and n not in (SIM_SECTION,
+                                                                       RECORDER_SECTION)]
+    if unknown:
+        raise ConfigError(f'{where}: unknown node {unknown[0]!r} (known: {SIM_SECTION}, '
+                          f'{RECORDER_SECTION}, {", ".join(CONTROLLERS)})')
+    if len(controllers) != 1:
+        raise ConfigError(f'{where}: expected exactly one controller section, found '
+                          f'{len(controllers)} ({", ".join(controllers) or "none"})')
+    extra = {n: _section(document, n, where) for n in names if n == RECORDER_SECTION}
+    return Scenario(path, _section(document, SIM_SECTION, where), controllers[0],
+                    _section(document, controllers[0], where), extra)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and check a scenario file; ConfigError names the file, the line or the bad key."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ConfigError(f'{path}: cannot read: {error.strerror}') from None
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        mark = getattr(error, 'problem_mark', None)
+        line = f' line {mark.line + 1}' if mark is not None else ''
+        raise ConfigError(f'{path}:{line} malformed YAML: {getattr(error, "problem", error)}'
+                          ) from None
+    return parse_scenario(document, str(path), path)

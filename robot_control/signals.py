@@ -1,0 +1,41 @@
+"""What flows between plant and controller: measurements and reference samples (pure data)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One sample of everything the hardware reports, at sim time ``time``.
+
+    ``position``/``velocity``/``effort`` follow ``names`` (motor encoders, then link encoders);
+    effort is the joint torque r K_m i from the measured current (0 on link encoders).
+    ``wrench`` = (force, torque) the robot exerts on the environment (F_e of eq 103), in the
+    F/T sensor frame, from the last physics step; None without a sensor.
+    """
+
+    time: float
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    current: np.ndarray
+    voltage: np.ndarray
+    wrench: np.ndarray | None
+
+    def select(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities of the named channels, in that order."""
+        index = [self.names.index(n) for n in names]
+        return self.position[index], self.velocity[index]
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """Desired joint positions, velocities and accelerations at one instant."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray

@@ -1,0 +1,45 @@
+"""robot_control: one ament_python package holding robot_control (laws) and sim_bridge (plant)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'robot_control'
+
+NODES = [
+    'sim_bridge = sim_bridge.node:main',
+    'recorder = robot_control.nodes.recorder:main',
+    'joint_pd_controller = robot_control.nodes.joint_pd_controller:main',
+]
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'bench']),
+    package_data={'sim_bridge': ['assets/*.xml'], 'robot_control': ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
+    ],
+    python_requires='>=3.10',
+    install_requires=[
+        'numpy>=1.26',
+        'scipy>=1.11',
+        'mujoco>=4.0,<5',
+        'pin>=3.4',
+        'mcap>=1.2',
+        'mcap-ros2-support>=0.5',
+        'rosbags>=0.10',
+        'PyYAML>=6',
+        'matplotlib>=3.7',
+    ],
+    extras_require={'test': ['pytest>=7']},
+    zip_safe=False,
+    maintainer='robot_control maintainers',
+    maintainer_email='robot-control@example.com',
+    description='Robot control course as software: MuJoCo DC-motor plant and ROS 2 controllers',
+    license='Apache-2.0',
+    entry_points={'console_scripts': ['robot-control = robot_control.cli:main'] + NODES},
+)

@@ -1,0 +1,80 @@
+"""DC-motor parameters and the closed-form facts of the notes' motor model (eqs 11-17).
+
+The simulated motor itself is MuJoCo's native ``<dcmotor>`` actuator (electrical state = the
+armature current, kept in ``data.act``); this module only reads its parameters back from the
+compiled model and states what the notes predict for them, so tests can compare the two.
+MuJoCo's dcmotor uses one constant K = sqrt(K_t K_e) for torque and back-EMF; for the RE 25
+(K_t = 0.0234, K_e = 0.02346) that is 0.023430, 0.13 % from each, and the product K_t K_e (which
+sets every pole of eq 14) is unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot_control.model import MotorParams
+
+try:  # mujoco is needed only to read a compiled model.
+    import mujoco
+except ImportError:  # pragma: no cover - the plant cannot run without it anyway
+    mujoco = None
+
+
+def motor_params_from_model(model: 'mujoco.MjModel', actuator: int, current_limit: float = 0.0,
+                            coulomb_friction: float = 0.0) -> MotorParams:
+    """Read one ``<dcmotor>`` actuator of a compiled model back as MotorParams."""
+    if model.actuator_dyntype[actuator] != mujoco.mjtDyn.mjDYN_DCMOTOR:
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, actuator)
+        raise ValueError(f'actuator {name!r} is not a dcmotor with inductance')
+    resistance = float(model.actuator_gainprm[actuator, 0])
+    constant = float(model.actuator_gainprm[actuator, 1])
+    return MotorParams(
+        resistance=resistance,
+        inductance=float(model.actuator_dynprm[actuator, 0]) * resistance,
+        torque_constant=constant,
+        back_emf_constant=constant,
+        rotor_inertia=float(model.actuator_armature[actuator]),
+        viscous_friction=float(model.actuator_damping[actuator]),
+        gear_ratio=float(model.actuator_gear[actuator, 0]),
+        voltage_limit=float(model.actuator_ctrlrange[actuator, 1]),
+        current_limit=current_limit,
+        coulomb_friction=coulomb_friction,
+    )
+
+
+def current_limited_voltage(voltage: np.ndarray, motor_speed: np.ndarray,
+                            params: 'DriveArrays') -> np.ndarray:
+    """The drive's limits: clamp to +-V_max, then to the window that keeps |i| <= I_max.
+
+    In steady state i = (V - K_b w) / R, so V in [K_b w - R I_max, K_b w + R I_max] bounds the
+    current; with L / R = 0.1 ms the current settles inside one 1 ms step.
+    """
+    applied = np.clip(voltage, -params.voltage_limit, params.voltage_limit)
+    limited = params.current_limit > 0.0
+    if np.any(limited):
+        emf = params.back_emf_constant * motor_speed
+        span = params.resistance * params.current_limit
+        applied = np.where(limited, np.clip(applied, emf - span, emf + span), applied)
+    return applied
+
+
+@dataclass(frozen=True)
+class DriveArrays:
+    """Per-actuator drive limits as arrays, for the vectorised per-step limiter."""
+
+    voltage_limit: np.ndarray
+    current_limit: np.ndarray
+    resistance: np.ndarray
+    back_emf_constant: np.ndarray
+
+    @classmethod
+    def from_params(cls, motors: list[MotorParams]) -> 'DriveArrays':
+        """Stack a list of MotorParams."""
+        return cls(
+            voltage_limit=np.array([m.voltage_limit for m in motors]),
+            current_limit=np.array([m.current_limit for m in motors]),
+            resistance=np.array([m.resistance for m in motors]),
+            back_emf_constant=np.array([m.back_emf_constant for m in motors]),
+        )

@@ -1,0 +1,63 @@
+"""The sim_bridge node's parameters, declared once (used by the node and the embedded runner)."""
+
+from __future__ import annotations
+
+from robot_control.params import ParamSpec, table
+from sim_bridge.robots import ROBOTS
+
+SIM_BRIDGE_PARAMETERS = table([
+    ParamSpec('robot', 'single_link', '', 'robot model (MJCF under sim_bridge/assets)',
+              choices=tuple(ROBOTS), runtime=False),
+    ParamSpec('physics_step', 0.001, 's', 'MuJoCo integration step', minimum=1e-6,
+              maximum=0.01, runtime=False),
+    ParamSpec('control_period', 0.001, 's',
+              'measurement/command period; an integer multiple of physics_step',
+              minimum=1e-6, maximum=1.0, runtime=False),
+    ParamSpec('mode', 'lockstep', '', 'lockstep waits for each command; realtime paces to '
+              'the wall clock and holds the last command', choices=('lockstep', 'realtime'),
+              runtime=False),
+    ParamSpec('watchdog_timeout', 0.1, 's', 'zero volts when no fresh command for this long',
+              minimum=0.0, strict_minimum=True, maximum=60.0),
+    ParamSpec('gravity', True, '', 'gravity on (false: horizontal plane)', runtime=False),
+    ParamSpec('gear_ratio', [], '', 'gear ratio r per motor ([] keeps the MJCF value)',
+              minimum=1.0, maximum=1000.0, per_joint=True, runtime=False),
+    ParamSpec('voltage_limit', 12.0, 'V', 'drive supply: commands saturate at +-V_max',
+              minimum=0.1, maximum=100.0, runtime=False),
+    ParamSpec('current_limit', 0.0, 'A', 'drive current limit per motor (0 = none)',
+              minimum=0.0, maximum=100.0, runtime=False),
+    ParamSpec('coulomb_friction', 0.0, 'N.m', 'Coulomb friction at each motor shaft',
+              minimum=0.0, maximum=1.0, runtime=False),
+    ParamSpec('motor_viscous_friction', 0.0, 'N.m.s/rad', 'B_m at each motor shaft',
+              minimum=0.0, maximum=1.0, runtime=False),
+    ParamSpec('encoder_counts_per_rev', 4096, 'counts', 'motor encoder counts per motor '
+              'revolution (after x4 decoding)', minimum=1, maximum=2**24, runtime=False),
+    ParamSpec('load_encoder_counts_per_rev', 131072, 'counts', 'link-side encoder counts per '
+              'link revolution (flexible joint)', minimum=1, maximum=2**24, runtime=False),
+    ParamSpec('velocity_filter_cutoff', 0.0, 'Hz', 'first-order low-pass on the encoder '
+              'velocity (0 = plain count difference)', minimum=0.0, maximum=1e5),
+    ParamSpec('initial_position', [], 'rad', 'initial joint angles ([] = zeros)',
+              minimum=-100.0, maximum=100.0, per_joint=True, runtime=False),
+    ParamSpec('load_torque', [], 'N.m', 'load torque tau_l on each joint (opposes motion, '
+              'd = +tau_l/r at the motor); [] = none', minimum=-1e3, maximum=1e3,
+              per_joint=True),
+    ParamSpec('load_torque_step_time', 0.0, 's', 'load_torque acts from this sim time on',
+              minimum=0.0),
+    ParamSpec('encoder_noise_counts', 0.0, 'counts', 'std of Gaussian count jitter',
+              minimum=0.0, maximum=1e6),
+    ParamSpec('current_noise', 0.0, 'A', 'std of Gaussian noise on measured current',
+              minimum=0.0, maximum=100.0),
+    ParamSpec('seed', 0, '', 'seed of the sensor-noise generator', minimum=0, maximum=2**31,
+              runtime=False),
+    ParamSpec('flexible.stiffness', 0.0, 'N.m/rad', 'joint spring k (0 keeps the MJCF value)',
+              minimum=0.0, maximum=1e7, runtime=False),
+    ParamSpec('flexible.damping', 0.0, 'N.m.s/rad', 'spring damping c_s', minimum=0.0,
+              maximum=1e4, runtime=False),
+    ParamSpec('flexible.backlash', 0.0, 'rad', 'total gear play (dead band of the spring)',
+              minimum=0.0, maximum=0.5, runtime=False),
+    ParamSpec('wall.enabled', False, '', 'a wall in front of the tool (robots with ft_site)'),
+    ParamSpec('wall.position', 0.45, 'm', 'wall plane: x = position (world frame)',
+              minimum=-10.0, maximum=10.0),
+    ParamSpec('wall.stiffness', 5000.0, 'N/m', 'wall stiffness k_e', minimum=0.0,
+              strict_minimum=True, maximum=1e7),
+    ParamSpec('wall.damping', 20.0, 'N.s/m', 'wall damping b_e', minimum=0.0, maximum=1e5),
+])

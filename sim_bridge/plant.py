@@ -1,0 +1,226 @@
+"""The simulated hardware: MuJoCo + DC motors + drives + encoders + F/T sensor + environment.
+
+Timing contract (DESIGN.md): ``measure()`` samples the sensors at t_k; the command given with
+``command()`` is then held by the drives over [t_k, t_k + control_period), which ``step()``
+integrates in ``control_period / physics_step`` MuJoCo steps. Everything is deterministic: the
+same parameters and seed give bit-identical measurements.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Mapping, Sequence
+
+import mujoco
+import numpy as np
+
+from robot_control.errors import CommandError, ConfigError
+from robot_control.signals import Measurement
+from sim_bridge.environment import LoadTorque, Wall
+from sim_bridge.motors import DriveArrays, current_limited_voltage
+from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
+from sim_bridge.robots import (ENCODER_SUFFIX, LOAD_ENCODER_SUFFIX, RobotDescription,
+                               build_robot)
+from sim_bridge.sensors import Encoders
+
+RUNTIME_NAMES = tuple(s.name for s in SIM_BRIDGE_PARAMETERS if s.runtime)
+
+
+def validate_command(voltage: Any, names: Sequence[str]) -> np.ndarray:
+    """A finite vector with one voltage per motor, or CommandError saying what is wrong."""
+    try:
+        command = np.asarray(voltage, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise CommandError(f'motor_voltage is not a vector of numbers: {error}') from None
+    if command.ndim != 1 or command.shape[0] != len(names):
+        raise CommandError(f'motor_voltage has {command.size} values, expected {len(names)} '
+                           f'(one per motor: {", ".join(names)})')
+    bad = np.flatnonzero(~np.isfinite(command))
+    if bad.size:
+        raise CommandError(f'motor_voltage[{bad[0]}]={command[bad[0]]} is not finite')
+    return command
+
+
+class Plant:
+    """DC-motor-driven robot on MuJoCo. Pure Python: no ROS."""
+
+    def __init__(self, parameters: Mapping[str, Any] | None = None,
+                 edit: Callable[[mujoco.MjSpec], None] | None = None) -> None:
+        resolved = SIM_BRIDGE_PARAMETERS.resolve(dict(parameters or {}), where='sim_bridge')
+        self.parameters = resolved
+        steps = resolved['control_period'] / resolved['physics_step']
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ConfigError(f'sim_bridge: control_period={resolved["control_period"]:g} is not '
+                              f'an integer multiple of physics_step={resolved["physics_step"]:g}')
+        self.substeps = int(round(steps))
+        self.model, self.description = build_robot(resolved['robot'], resolved, edit)
+        self.model.opt.timestep = resolved['physics_step']
+        self.data = mujoco.MjData(self.model)
+        desc = self.description
+        self._n = desc.n_joints
+        self._drive = DriveArrays.from_params(list(desc.motors))
+        self._torque_per_amp = np.array([m.torque_constant * m.gear_ratio for m in desc.motors])
+        self._current_adr = self.model.actuator_actadr[:self._n].copy()
+        self._bind_sensors()
+        self._bind_joints()
+        self.rejected_commands = 0
+        self.last_rejection = ''
+        self.apply_runtime(resolved)
+        self.reset()
+
+    # -- set-up ---------------------------------------------------------------------------
+    def _sensor_adr(self, name: str) -> int:
+        sensor = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        if sensor < 0:
+            raise ConfigError(f'robot {self.description.name!r} has no sensor {name!r}')
+        return int(self.model.sensor_adr[sensor])
+
+    def _bind_sensors(self) -> None:
+        desc, p = self.description, self.parameters
+        motor_names = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+                       for a in range(self._n)]
+        load_names = desc.measured_names[self._n:]
+        self._encoder_adr = np.array(
+            [self._sensor_adr(a + ENCODER_SUFFIX) for a in motor_names]
+            + [self._sensor_adr(j + LOAD_ENCODER_SUFFIX) for j in load_names], dtype=int)
+        counts = [p['encoder_counts_per_rev']] * self._n \
+            + [p['load_encoder_counts_per_rev']] * len(load_names)
+        gears = list(desc.gear_ratios) + [1.0] * len(load_names)
+        self._rng = np.random.default_rng(p['seed'])
+        self.encoders = Encoders(np.array(counts), np.array(gears), p['control_period'],
+                                 p['velocity_filter_cutoff'], p['encoder_noise_counts'], self._rng)
+        self._ft = None
+        if desc.has_ft_sensor:
+            self._ft = (self._sensor_adr('ft_force'), self._sensor_adr('ft_torque'))
+            self._tool_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE,
+                                                desc.ft_frame)
+            self._tool_body = int(self.model.site_bodyid[self._tool_site])
+
+    def _bind_joints(self) -> None:
+        model, desc = self.model, self.description
+        jnt = mujoco.mjtObj.mjOBJ_JOINT
+
+        def joint_id(name: str) -> int:
+            return mujoco.mj_name2id(model, jnt, name)
+        self._output_dof = np.array([model.jnt_dofadr[joint_id(j)] for j in desc.joint_names])
+        self._output_qpos = np.array([model.jnt_qposadr[joint_id(j)] for j in desc.joint_names])
+        self._motor_qpos = np.array([model.jnt_qposadr[joint_id(j)]
+                                     for j in desc.motor_joint_names])
+
+    def apply_runtime(self, values: Mapping[str, Any]) -> None:
+        """Take the run-time parameters (load torque, noise, wall, filter); others are ignored."""
+        changes = {k: v for k, v in values.items() if k in RUNTIME_NAMES}
+        self.parameters = SIM_BRIDGE_PARAMETERS.update(self.parameters, changes, self._n)
+        p = self.parameters
+        torques = np.array(p['load_torque'] or [0.0] * self._n, dtype=float)
+        self.load = LoadTorque(torques, p['load_torque_step_time'])
+        self.current_noise = p['current_noise']
+        self.encoders.noise_counts = p['encoder_noise_counts']
+        cutoff = p['velocity_filter_cutoff']
+        self.encoders.smoothing = (1.0 - np.exp(-2 * np.pi * cutoff * p['control_period'])
+                                   if cutoff > 0 else 1.0)
+        self.wall = None
+        if p['wall.enabled']:
+            if self._ft is None:
+                raise ConfigError(f'wall.enabled: robot {self.description.name!r} has no tool '
+                                  'F/T site to touch a wall with')
+            self.wall = Wall(p['wall.position'], p['wall.stiffness'], p['wall.damping'])
+
+    # -- running --------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Sim time [s]."""
+        return float(self.data.time)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Motor order of a command vector."""
+        return self.description.motor_joint_names
+
+    def reset(self) -> None:
+        """Back to t = 0 at the initial position, at rest, zero volts, noise re-seeded."""
+        mujoco.mj_resetData(self.model, self.data)
+        initial = self.parameters['initial_position']
+        if initial:
+            self.data.qpos[self._output_qpos] = initial
+            self.data.qpos[self._motor_qpos] = initial
+        self._rng = np.random.default_rng(self.parameters['seed'])
+        self.encoders.rng = self._rng
+        self._command = np.zeros(self._n)
+        self._applied = np.zeros(self._n)
+        self.reset_sensors()
+
+    def reset_sensors(self) -> None:
+        """Recompute the state-derived quantities after the state was set by hand."""
+        mujoco.mj_forward(self.model, self.data)
+        self._stage1_fresh = True
+        self.encoders.reset(self.data.sensordata[self._encoder_adr], self.time)
+
+    def command(self, voltage: Any) -> np.ndarray:
+        """Set the voltage held from now on; bad input is counted and the last one is kept."""
+        try:
+            self._command = validate_command(voltage, self.joint_names)
+        except CommandError as error:
+            self.rejected_commands += 1
+            self.last_rejection = str(error)
+            raise
+        return self._command
+
+    def hold_zero(self) -> None:
+        """Command zero volts (watchdog, e-stop)."""
+        self._command = np.zeros(self._n)
+
+    def step(self) -> None:
+        """Advance one control period holding the current command."""
+        model, data = self.model, self.data
+        for _ in range(self.substeps):
+            if not self._stage1_fresh:
+                mujoco.mj_step1(model, data)
+            self._stage1_fresh = False
+            self._applied = current_limited_voltage(self._command,
+                                                    data.actuator_velocity[:self._n], self._drive)
+            data.ctrl[:self._n] = self._applied
+            data.qfrc_applied[self._output_dof] = -self.load.at(data.time)
+            if self.wall is not None:
+                self._push_wall()
+            mujoco.mj_step2(model, data)
+
+    def _push_wall(self) -> None:
+        data, site = self.data, self._tool_site
+        velocity = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_SITE, site, velocity, 0)
+        point = data.site_xpos[site]
+        force = self.wall.force_on_tool(point, velocity[3:])
+        lever = point - data.xipos[self._tool_body]
+        data.xfrc_applied[self._tool_body, :3] = force
+        data.xfrc_applied[self._tool_body, 3:] = np.cross(lever, force)
+
+    def measure(self) -> Measurement:
+        """Sample the sensors at the current sim time."""
+        if not self._stage1_fresh:
+            mujoco.mj_step1(self.model, self.data)
+            self._stage1_fresh = True
+        data = self.data
+        position, velocity = self.encoders.read(data.sensordata[self._encoder_adr], data.time)
+        current = data.act[self._current_adr].copy()
+        if self.current_noise > 0.0:
+            current += self._rng.normal(0.0, self.current_noise, current.shape)
+        effort = np.zeros_like(position)
+        effort[:self._n] = self._torque_per_amp * current
+        wrench = None
+        if self._ft is not None:
+            force_adr, torque_adr = self._ft
+            # MuJoCo's force/torque sensor gives the force the child (tool) body receives from
+            # its parent; at rest that balances what the tool receives from the environment,
+            # so it equals the force the robot exerts on the environment (F_e of eq 103).
+            wrench = np.concatenate([data.sensordata[force_adr:force_adr + 3],
+                                     data.sensordata[torque_adr:torque_adr + 3]])
+        return Measurement(self.time, self.description.measured_names, position, velocity,
+                           effort, current, self._applied.copy(), wrench)
+
+    def motor_speed(self) -> np.ndarray:
+        """True motor shaft speeds [rad/s] (for tests; controllers use the encoder)."""
+        return self.data.actuator_velocity[:self._n].copy()
+
+    def motor_current(self) -> np.ndarray:
+        """True armature currents [A] (for tests)."""
+        return self.data.act[self._current_adr].copy()

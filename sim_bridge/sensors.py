@@ -1,0 +1,54 @@
+"""Encoders (integer counts, velocity from counts) and sensor noise, seeded for determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+class Encoders:
+    """Incremental encoders on several shafts.
+
+    Channel k reads a shaft angle (motor shaft: r * q; link encoder: q) as
+    counts = floor(counts_per_rev * angle / 2 pi) (CHECKLIST section 3) and reports the joint angle
+    counts * 2 pi / (counts_per_rev * r): always a multiple of 2 pi / (counts_per_rev * r).
+    Velocity is the count difference over the time since the last read, optionally low-passed.
+    """
+
+    def __init__(self, counts_per_rev: np.ndarray, gear_ratio: np.ndarray, period: float,
+                 cutoff_hz: float = 0.0, noise_counts: float = 0.0,
+                 rng: np.random.Generator | None = None) -> None:
+        self.counts_per_rev = np.asarray(counts_per_rev, dtype=float)
+        self.radians_per_count = TWO_PI / (self.counts_per_rev * np.asarray(gear_ratio, float))
+        self.period = period
+        self.smoothing = 1.0 - np.exp(-TWO_PI * cutoff_hz * period) if cutoff_hz > 0 else 1.0
+        self.noise_counts = noise_counts
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self._last_counts = np.zeros_like(self.counts_per_rev)
+        self._last_time = 0.0
+        self._velocity = np.zeros_like(self.counts_per_rev)
+
+    def counts(self, shaft_angle: np.ndarray) -> np.ndarray:
+        """Integer counts (as floats) for the true shaft angles, with jitter if configured."""
+        counts = np.floor(shaft_angle * self.counts_per_rev / TWO_PI)
+        if self.noise_counts > 0.0:
+            counts += np.round(self.rng.normal(0.0, self.noise_counts, counts.shape))
+        return counts
+
+    def reset(self, shaft_angle: np.ndarray, time: float = 0.0) -> None:
+        """Start from rest at these shaft angles."""
+        self._last_counts = self.counts(shaft_angle)
+        self._last_time = time
+        self._velocity = np.zeros_like(self._velocity)
+
+    def read(self, shaft_angle: np.ndarray, time: float) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles, and velocities from the counts since the previous read."""
+        counts = self.counts(shaft_angle)
+        elapsed = time - self._last_time
+        if elapsed > 0.0:
+            raw = (counts - self._last_counts) * self.radians_per_count / elapsed
+            self._velocity = self._velocity + self.smoothing * (raw - self._velocity)
+            self._last_counts = counts
+            self._last_time = time
+        return counts * self.radians_per_count, self._velocity.copy()

@@ -1,0 +1,27 @@
+"""Shared fixtures; the ``ros`` marker skips cleanly where rclpy is absent."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / 'config'
+DATA = Path(__file__).resolve().parent / 'data'
+
+HAVE_RCLPY = importlib.util.find_spec('rclpy') is not None
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line('markers', 'ros: needs rclpy and a ROS 2 Jazzy environment')
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if HAVE_RCLPY:
+        return
+    skip = pytest.mark.skip(reason='rclpy not importable: source /opt/ros/jazzy/setup.bash')
+    for item in items:
+        if 'ros' in item.keywords:
+            item.add_marker(skip)
