@@ -35,7 +35,12 @@ setup(
         'PyYAML>=6',
         'matplotlib>=3.7',
     ],
-    extras_require={'test': ['pytest>=7']},
+    extras_require={
+        'test': ['pytest>=7'],
+        # pure-Python runtime needs of a source-built ROS 2 Jazzy when used from this venv
+        'ros': ['lark', 'typing_extensions', 'packaging', 'psutil', 'argcomplete',
+                'osrf_pycommon', 'catkin_pkg', 'empy==3.3.4', 'netifaces'],
+    },
     zip_safe=False,
     maintainer='robot_control maintainers',
     maintainer_email='robot-control@example.com',

@@ -8,6 +8,7 @@ import numpy as np
 
 from robot_control.params import ParamSpec
 from robot_control.signals import ReferenceSample
+from robot_control.trajectories import sine_reference
 
 REFERENCE_PARAMETERS = (
     ParamSpec('reference.type', 'step', '', 'built-in reference signal',
@@ -22,20 +23,33 @@ REFERENCE_PARAMETERS = (
 )
 
 
+class ReferenceSignal:
+    """The configured signal with its arrays prepared once (sampled every tick)."""
+
+    def __init__(self, values: Mapping[str, Any]) -> None:
+        self.kind = values['reference.type']
+        self.offset = np.asarray(values['reference.offset'], dtype=float)
+        self.amplitude = np.asarray(values['reference.amplitude'], dtype=float)
+        self.start_time = float(values['reference.start_time'])
+        self.frequency = float(values['reference.frequency'])
+        self._zeros = np.zeros_like(self.offset)
+        self._rest = ReferenceSample(self.offset, self._zeros, self._zeros)
+        self._stepped = ReferenceSample(self.offset + self.amplitude, self._zeros, self._zeros)
+
+    def sample(self, time: float) -> ReferenceSample:
+        """q_d, qd_d, qdd_d at ``time`` (exact derivatives); do not modify the arrays."""
+        tau = time - self.start_time
+        if self.kind == 'constant' or tau < 0.0:
+            return self._rest
+        if self.kind == 'step':
+            return self._stepped
+        if self.kind == 'ramp':
+            return ReferenceSample(self.offset + self.amplitude * tau, self.amplitude,
+                                   self._zeros)
+        q, qd, qdd = sine_reference(tau, self.amplitude, self.frequency, offset=self.offset)
+        return ReferenceSample(q, qd, qdd)
+
+
 def sample_reference(values: Mapping[str, Any], time: float) -> ReferenceSample:
-    """q_d, qd_d, qdd_d of the configured signal at ``time`` (exact derivatives)."""
-    offset = np.asarray(values['reference.offset'], dtype=float)
-    amplitude = np.asarray(values['reference.amplitude'], dtype=float)
-    kind = values['reference.type']
-    tau = time - values['reference.start_time']
-    zeros = np.zeros_like(offset)
-    if kind == 'constant' or tau < 0.0:
-        return ReferenceSample(offset.copy(), zeros, zeros.copy())
-    if kind == 'step':
-        return ReferenceSample(offset + amplitude, zeros, zeros.copy())
-    if kind == 'ramp':
-        return ReferenceSample(offset + amplitude * tau, amplitude.copy(), zeros)
-    omega = values['reference.frequency']
-    return ReferenceSample(offset + amplitude * np.sin(omega * tau),
-                           amplitude * omega * np.cos(omega * tau),
-                           -amplitude * omega**2 * np.sin(omega * tau))
+    """One sample of the signal ``values`` configure (builds the signal each call)."""
+    return ReferenceSignal(values).sample(time)

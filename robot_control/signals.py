@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Measurement:
     """One sample of everything the hardware reports, at sim time ``time``.
 

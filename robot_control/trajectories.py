@@ -371,8 +371,8 @@ class Trajectory:
 # --------------------------------------------------------------------------------------------
 
 def _out(x: np.ndarray, scalar: bool) -> Value:
-    """A float for a scalar time, the array otherwise."""
-    return float(x) if scalar else x
+    """A float for a scalar time and scalar parameters, the array otherwise."""
+    return float(x) if scalar and np.ndim(x) == 0 else x
 
 
 def step_reference(t: ArrayLike, amplitude: float = 1.0, time: float = 0.0,

@@ -10,7 +10,7 @@ sets every pole of eq 14) is unchanged.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -51,12 +51,12 @@ def current_limited_voltage(voltage: np.ndarray, motor_speed: np.ndarray,
     In steady state i = (V - K_b w) / R, so V in [K_b w - R I_max, K_b w + R I_max] bounds the
     current; with L / R = 0.1 ms the current settles inside one 1 ms step.
     """
-    applied = np.clip(voltage, -params.voltage_limit, params.voltage_limit)
-    limited = params.current_limit > 0.0
-    if np.any(limited):
+    applied = np.minimum(np.maximum(voltage, -params.voltage_limit), params.voltage_limit)
+    if params.any_current_limit:
         emf = params.back_emf_constant * motor_speed
-        span = params.resistance * params.current_limit
-        applied = np.where(limited, np.clip(applied, emf - span, emf + span), applied)
+        low = np.where(params.limited, emf - params.current_span, -np.inf)
+        high = np.where(params.limited, emf + params.current_span, np.inf)
+        applied = np.minimum(np.maximum(applied, low), high)
     return applied
 
 
@@ -68,6 +68,16 @@ class DriveArrays:
     current_limit: np.ndarray
     resistance: np.ndarray
     back_emf_constant: np.ndarray
+    # derived in __post_init__: which motors are limited, and R I_max
+    limited: np.ndarray = field(init=False)
+    any_current_limit: bool = field(init=False)
+    current_span: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        limited = self.current_limit > 0.0
+        object.__setattr__(self, 'limited', limited)
+        object.__setattr__(self, 'any_current_limit', bool(limited.any()))
+        object.__setattr__(self, 'current_span', self.resistance * self.current_limit)
 
     @classmethod
     def from_params(cls, motors: list[MotorParams]) -> 'DriveArrays':

@@ -27,6 +27,9 @@ RUNTIME_NAMES = tuple(s.name for s in SIM_BRIDGE_PARAMETERS if s.runtime)
 
 def validate_command(voltage: Any, names: Sequence[str]) -> np.ndarray:
     """A finite vector with one voltage per motor, or CommandError saying what is wrong."""
+    if isinstance(voltage, np.ndarray) and voltage.shape == (len(names),) \
+            and voltage.dtype == np.float64 and np.isfinite(voltage).all():
+        return voltage.copy()
     try:
         command = np.asarray(voltage, dtype=float)
     except (TypeError, ValueError) as error:
@@ -60,8 +63,8 @@ class Plant:
         self._drive = DriveArrays.from_params(list(desc.motors))
         self._torque_per_amp = np.array([m.torque_constant * m.gear_ratio for m in desc.motors])
         self._current_adr = self.model.actuator_actadr[:self._n].copy()
-        self._bind_sensors()
         self._bind_joints()
+        self._bind_sensors()
         self.rejected_commands = 0
         self.last_rejection = ''
         self.apply_runtime(resolved)
@@ -79,18 +82,22 @@ class Plant:
         motor_names = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
                        for a in range(self._n)]
         load_names = desc.measured_names[self._n:]
-        self._encoder_adr = np.array(
-            [self._sensor_adr(a + ENCODER_SUFFIX) for a in motor_names]
-            + [self._sensor_adr(j + LOAD_ENCODER_SUFFIX) for j in load_names], dtype=int)
+        # The MJCF sensors declare the encoders; each must exist (raises otherwise).
+        for name in [a + ENCODER_SUFFIX for a in motor_names] + \
+                [j + LOAD_ENCODER_SUFFIX for j in load_names]:
+            self._sensor_adr(name)
         counts = [p['encoder_counts_per_rev']] * self._n \
             + [p['load_encoder_counts_per_rev']] * len(load_names)
         gears = list(desc.gear_ratios) + [1.0] * len(load_names)
         self._rng = np.random.default_rng(p['seed'])
         self.encoders = Encoders(np.array(counts), np.array(gears), p['control_period'],
                                  p['velocity_filter_cutoff'], p['encoder_noise_counts'], self._rng)
+        self._n_load = len(load_names)
         self._ft = None
+        self._ft_index = None
         if desc.has_ft_sensor:
             self._ft = (self._sensor_adr('ft_force'), self._sensor_adr('ft_torque'))
+            self._ft_index = np.concatenate([np.arange(a, a + 3) for a in self._ft])
             self._tool_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE,
                                                 desc.ft_frame)
             self._tool_body = int(self.model.site_bodyid[self._tool_site])
@@ -105,6 +112,14 @@ class Plant:
         self._output_qpos = np.array([model.jnt_qposadr[joint_id(j)] for j in desc.joint_names])
         self._motor_qpos = np.array([model.jnt_qposadr[joint_id(j)]
                                      for j in desc.motor_joint_names])
+        self._motor_dof = np.array([model.jnt_dofadr[joint_id(j)]
+                                    for j in desc.motor_joint_names])
+        self._gear = desc.gear_ratios
+        load_joints = desc.measured_names[self._n:]
+        # Encoder channels, declared by the MJCF sensors: motor shafts (r q), then link joints.
+        self._encoder_qpos = np.concatenate([self._motor_qpos, np.array(
+            [model.jnt_qposadr[joint_id(j)] for j in load_joints], dtype=int)]).astype(int)
+        self._encoder_scale = np.concatenate([self._gear, np.ones(len(load_joints))])
 
     def apply_runtime(self, values: Mapping[str, Any]) -> None:
         """Take the run-time parameters (load torque, noise, wall, filter); others are ignored."""
@@ -153,7 +168,13 @@ class Plant:
         """Recompute the state-derived quantities after the state was set by hand."""
         mujoco.mj_forward(self.model, self.data)
         self._stage1_fresh = True
-        self.encoders.reset(self.data.sensordata[self._encoder_adr], self.time)
+        self.encoders.reset(self._shaft_angles(), self.time)
+
+    def _shaft_angles(self) -> np.ndarray:
+        # What the declared encoder sensors measure (actuatorpos = r q, jointpos = q), at the
+        # current time: MuJoCo's own sensordata is computed at the start of each step, so
+        # after mj_step it describes t_k, not t_k+1.
+        return self.data.qpos[self._encoder_qpos] * self._encoder_scale
 
     def command(self, voltage: Any) -> np.ndarray:
         """Set the voltage held from now on; bad input is counted and the last one is kept."""
@@ -172,17 +193,32 @@ class Plant:
     def step(self) -> None:
         """Advance one control period holding the current command."""
         model, data = self.model, self.data
+        period_end = data.time + self.parameters['control_period']
+        per_substep = (self.wall is not None
+                       or (self.substeps > 1 and self._drive.any_current_limit)
+                       or data.time < self.load.start_time < period_end)
+        if not per_substep:
+            # one drive update and one load value hold for the whole period: let MuJoCo run
+            # the substeps in C
+            self._apply_drive_and_load()
+            mujoco.mj_step(model, data, self.substeps)
+            self._stage1_fresh = False
+            return
         for _ in range(self.substeps):
             if not self._stage1_fresh:
                 mujoco.mj_step1(model, data)
             self._stage1_fresh = False
-            self._applied = current_limited_voltage(self._command,
-                                                    data.actuator_velocity[:self._n], self._drive)
-            data.ctrl[:self._n] = self._applied
-            data.qfrc_applied[self._output_dof] = -self.load.at(data.time)
+            self._apply_drive_and_load()
             if self.wall is not None:
                 self._push_wall()
             mujoco.mj_step2(model, data)
+
+    def _apply_drive_and_load(self) -> None:
+        data = self.data
+        motor_speed = self._gear * data.qvel[self._motor_dof]
+        self._applied = current_limited_voltage(self._command, motor_speed, self._drive)
+        data.ctrl[:self._n] = self._applied
+        data.qfrc_applied[self._output_dof] = self.load.opposing(data.time)
 
     def _push_wall(self) -> None:
         data, site = self.data, self._tool_site
@@ -196,26 +232,20 @@ class Plant:
 
     def measure(self) -> Measurement:
         """Sample the sensors at the current sim time."""
-        if not self._stage1_fresh:
-            mujoco.mj_step1(self.model, self.data)
-            self._stage1_fresh = True
         data = self.data
-        position, velocity = self.encoders.read(data.sensordata[self._encoder_adr], data.time)
-        current = data.act[self._current_adr].copy()
+        position, velocity = self.encoders.read(self._shaft_angles(), data.time)
+        current = data.act[self._current_adr]
         if self.current_noise > 0.0:
-            current += self._rng.normal(0.0, self.current_noise, current.shape)
-        effort = np.zeros_like(position)
-        effort[:self._n] = self._torque_per_amp * current
-        wrench = None
-        if self._ft is not None:
-            force_adr, torque_adr = self._ft
-            # MuJoCo's force/torque sensor gives the force the child (tool) body receives from
-            # its parent; at rest that balances what the tool receives from the environment,
-            # so it equals the force the robot exerts on the environment (F_e of eq 103).
-            wrench = np.concatenate([data.sensordata[force_adr:force_adr + 3],
-                                     data.sensordata[torque_adr:torque_adr + 3]])
-        return Measurement(self.time, self.description.measured_names, position, velocity,
-                           effort, current, self._applied.copy(), wrench)
+            current = current + self._rng.normal(0.0, self.current_noise, current.shape)
+        effort = self._torque_per_amp * current
+        if self._n_load:
+            effort = np.concatenate([effort, np.zeros(self._n_load)])
+        # MuJoCo's force/torque sensor gives the force the child (tool) body receives from its
+        # parent; at rest that balances what the tool receives from the environment, so it
+        # equals the force the robot exerts on the environment (F_e of eq 103).
+        wrench = data.sensordata[self._ft_index] if self._ft_index is not None else None
+        return Measurement(data.time, self.description.measured_names, position, velocity,
+                           effort, current, self._applied, wrench)
 
     def motor_speed(self) -> np.ndarray:
         """True motor shaft speeds [rad/s] (for tests; controllers use the encoder)."""

@@ -20,6 +20,7 @@ class Encoders:
                  cutoff_hz: float = 0.0, noise_counts: float = 0.0,
                  rng: np.random.Generator | None = None) -> None:
         self.counts_per_rev = np.asarray(counts_per_rev, dtype=float)
+        self._counts_per_radian = self.counts_per_rev / TWO_PI
         self.radians_per_count = TWO_PI / (self.counts_per_rev * np.asarray(gear_ratio, float))
         self.period = period
         self.smoothing = 1.0 - np.exp(-TWO_PI * cutoff_hz * period) if cutoff_hz > 0 else 1.0
@@ -31,7 +32,7 @@ class Encoders:
 
     def counts(self, shaft_angle: np.ndarray) -> np.ndarray:
         """Integer counts (as floats) for the true shaft angles, with jitter if configured."""
-        counts = np.floor(shaft_angle * self.counts_per_rev / TWO_PI)
+        counts = np.floor(shaft_angle * self._counts_per_radian)
         if self.noise_counts > 0.0:
             counts += np.round(self.rng.normal(0.0, self.noise_counts, counts.shape))
         return counts
@@ -47,8 +48,11 @@ class Encoders:
         counts = self.counts(shaft_angle)
         elapsed = time - self._last_time
         if elapsed > 0.0:
-            raw = (counts - self._last_counts) * self.radians_per_count / elapsed
-            self._velocity = self._velocity + self.smoothing * (raw - self._velocity)
+            raw = (counts - self._last_counts) * (self.radians_per_count / elapsed)
+            if self.smoothing == 1.0:
+                self._velocity = raw
+            else:
+                self._velocity = self._velocity + self.smoothing * (raw - self._velocity)
             self._last_counts = counts
             self._last_time = time
-        return counts * self.radians_per_count, self._velocity.copy()
+        return counts * self.radians_per_count, self._velocity

@@ -25,3 +25,13 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if 'ros' in item.keywords:
             item.add_marker(skip)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    """Say how many ROS tests were skipped for want of rclpy (CI prints this)."""
+    skipped = terminalreporter.stats.get('skipped', [])
+    ros = [r for r in skipped if 'ros' in getattr(r, 'keywords', {})]
+    if HAVE_RCLPY:
+        terminalreporter.write_line('ROS tests: rclpy available, none skipped for want of it')
+    else:
+        terminalreporter.write_line(f'ROS tests skipped (no rclpy): {len(ros)}')

@@ -15,7 +15,7 @@ import numpy as np
 
 from robot_control.model import RobotDescription
 from robot_control.params import ParamTable
-from robot_control.references import sample_reference
+from robot_control.references import ReferenceSignal
 from robot_control.signals import Measurement, ReferenceSample
 
 
@@ -32,8 +32,14 @@ class Controller(ABC):
                                          where=self.NODE_NAME)
         self.check(values)
         self.values = values
+        self._signal = ReferenceSignal(values)
+        self.joint_index = np.array([robot.measured_names.index(n) for n in robot.joint_names])
         self.last_state: dict[str, np.ndarray] = {}
+        self.configure(values)
         self.reset()
+
+    def configure(self, values: Mapping[str, Any]) -> None:
+        """Prepare per-tick arrays from ``values`` (called at start and after each change)."""
 
     def check(self, values: Mapping[str, Any]) -> None:
         """Raise GainError when ``values`` break a rule beyond the declared ranges."""
@@ -44,13 +50,15 @@ class Controller(ABC):
         self.check(candidate)
         self.on_gains_changed(self.values, candidate)
         self.values = candidate
+        self._signal = ReferenceSignal(candidate)
+        self.configure(candidate)
 
     def on_gains_changed(self, old: Mapping[str, Any], new: Mapping[str, Any]) -> None:
         """Hook to keep the output continuous across a gain change (bumpless transfer)."""
 
     def reference(self, time: float) -> ReferenceSample:
         """The built-in reference signal at ``time``."""
-        return sample_reference(self.values, time)
+        return self._signal.sample(time)
 
     @abstractmethod
     def reset(self) -> None:
@@ -61,7 +69,11 @@ class Controller(ABC):
                ) -> np.ndarray:
         """Motor voltages for the next period."""
 
+    def joint_positions(self, measurement: Measurement) -> tuple[np.ndarray, np.ndarray]:
+        """q and qd of the robot's joints (link side) from a measurement."""
+        return measurement.position[self.joint_index], measurement.velocity[self.joint_index]
+
     def saturate(self, voltage: np.ndarray) -> np.ndarray:
         """Clip to the drives' +-V_max."""
         limit = self.robot.voltage_limits
-        return np.clip(voltage, -limit, limit)
+        return np.minimum(np.maximum(voltage, -limit), limit)

@@ -22,16 +22,19 @@ class JointPD(Controller):
         *REFERENCE_PARAMETERS,
     ])
 
+    def configure(self, values) -> None:
+        """Gains as arrays."""
+        self.kp = np.asarray(values['kp'])
+        self.kd = np.asarray(values['kd'])
+
     def reset(self) -> None:
         """Stateless."""
 
     def update(self, measurement: Measurement, reference: ReferenceSample, dt: float
                ) -> np.ndarray:
         """One tick of the law."""
-        position, velocity = measurement.select(self.robot.joint_names)
+        position, velocity = self.joint_positions(measurement)
         error = reference.position - position
-        kp = np.asarray(self.values['kp'])
-        kd = np.asarray(self.values['kd'])
-        voltage = self.saturate(kp * error - kd * velocity)
+        voltage = self.saturate(self.kp * error - self.kd * velocity)
         self.last_state = {'error': error, 'voltage': voltage}
         return voltage
