@@ -740,3 +740,70 @@ class StateFeedback:
         r_ = np.atleast_1d(np.asarray(r, dtype=float)).ravel()
         N = np.asarray(self.N, dtype=float)
         return -self.K @ x_ + (N * r_ if N.ndim == 0 else N @ r_)
+
+
+# --- digital implementation (ZOH at the control period) ------------------------------------
+
+def zoh_discretize(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A_d, B_d) of x_{k+1} = A_d x_k + B_d u_k for u held over dt (exact, via expm)."""
+    A_ = _as_matrix(A, 'A')
+    B_ = _as_matrix(B, 'B')
+    n, m = A_.shape[0], B_.shape[1]
+    block = np.zeros((n + m, n + m))
+    block[:n, :n] = A_
+    block[:n, n:] = B_
+    exp = scipy.linalg.expm(block * dt)
+    return exp[:n, :n], exp[:n, n:]
+
+
+def place_poles_discrete(A: ArrayLike, B: ArrayLike, poles: ArrayLike, dt: float
+                         ) -> np.ndarray:
+    """K such that eig(A_d - B_d K) = exp(poles dt): the sampled loop has the s-plane poles."""
+    A_d, B_d = zoh_discretize(A, B, dt)
+    return place_poles(A_d, B_d, np.exp(np.asarray(poles) * dt))
+
+
+def discrete_reference_gain(A: ArrayLike, B: ArrayLike, C: ArrayLike, K: ArrayLike, dt: float
+                            ) -> float:
+    """N = 1 / (C (I - A_d + B_d K)^-1 B_d): unit DC gain of the sampled loop."""
+    A_d, B_d = zoh_discretize(A, B, dt)
+    C_ = _as_matrix(C, 'C')
+    K_ = np.atleast_2d(np.asarray(K, dtype=float))
+    dc = C_ @ np.linalg.solve(np.eye(A_d.shape[0]) - A_d + B_d @ K_, B_d)
+    return float(1.0 / dc[0, 0])
+
+
+@dataclass
+class DiscreteObserver:
+    """Prediction observer x_hat_{k+1} = A_d x_hat_k + B_d u_k + L_d (y_k - C x_hat_k).
+
+    L_d places eig(A_d - L_d C) at exp(poles dt), so the estimation error decays exactly as
+    eig(A - l C) would in continuous time, sampled (and the separation principle is exact for
+    the sampled loop).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    poles: np.ndarray
+    dt: float
+    x_hat: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        """Discretise and compute L_d."""
+        self.A_d, self.B_d = zoh_discretize(self.A, self.B, self.dt)
+        self.C = _as_matrix(self.C, 'C')
+        self.L_d = observer_gain(self.A_d, self.C, np.exp(np.asarray(self.poles) * self.dt))
+        self.x_hat = np.zeros(self.A_d.shape[0])
+
+    def reset(self, x0: ArrayLike | None = None) -> None:
+        """Set the estimate (zero when omitted)."""
+        n = self.A_d.shape[0]
+        self.x_hat = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).reshape(n)
+
+    def update(self, u: ArrayLike, y: ArrayLike) -> np.ndarray:
+        """Predict the next estimate from this tick's input and measurement."""
+        u_ = np.atleast_1d(np.asarray(u, dtype=float))
+        y_ = np.atleast_1d(np.asarray(y, dtype=float))
+        self.x_hat = self.A_d @ self.x_hat + self.B_d @ u_ + self.L_d @ (y_ - self.C @ self.x_hat)
+        return self.x_hat.copy()

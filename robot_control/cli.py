@@ -2,6 +2,7 @@
 
     robot-control run CONFIG.yaml [--duration S] [--record OUT.mcap] [--plot OUT.png]
     robot-control robots
+    robot-control replay BAG.mcap --params CONFIG.yaml [--tolerance 1e-9]
 """
 
 from __future__ import annotations
@@ -42,6 +43,14 @@ def _robots(args: argparse.Namespace) -> int:
     return 0
 
 
+def _replay(args: argparse.Namespace) -> int:
+    from robot_control.replay import replay
+    report = replay(args.bag, args.params, args.tolerance)
+    for line in report.lines():
+        print(line)
+    return 0 if report.ok else 1
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='robot-control', description=__doc__.splitlines()[0])
@@ -54,6 +63,14 @@ def parser() -> argparse.ArgumentParser:
     run_p.set_defaults(func=_run)
     robots_p = sub.add_parser('robots', help='list the robots')
     robots_p.set_defaults(func=_robots)
+    replay_p = sub.add_parser('replay', help='feed a bag through a controller, no simulator, '
+                              'and compare its commands with the recorded ones')
+    replay_p.add_argument('bag', help='MCAP bag (robot-control run --record, or ros2 bag)')
+    replay_p.add_argument('--params', required=True,
+                          help='ROS 2 parameter file configuring the controller (config/*.yaml)')
+    replay_p.add_argument('--tolerance', type=float, default=1e-9,
+                          help='largest allowed |replayed - recorded| (default 1e-9)')
+    replay_p.set_defaults(func=_replay)
     return top
 
 

@@ -86,6 +86,8 @@ def reference_from_point(point: Any) -> ReferenceSample:
     """The inverse of ``desired_point`` for one trajectory point (dict or object)."""
     get = point.get if isinstance(point, dict) else point.__getattribute__
     position = np.asarray(get('positions'), dtype=float)
-    velocity = np.asarray(get('velocities') or np.zeros_like(position), dtype=float)
-    acceleration = np.asarray(get('accelerations') or np.zeros_like(position), dtype=float)
-    return ReferenceSample(position, velocity, acceleration)
+
+    def optional(name: str) -> np.ndarray:
+        values = np.asarray(get(name), dtype=float)
+        return values if values.size else np.zeros_like(position)
+    return ReferenceSample(position, optional('velocities'), optional('accelerations'))

@@ -82,6 +82,7 @@ class RobotDescription:
     has_ft_sensor: bool
     ft_frame: str
     spring_stiffness: float = 0.0
+    joint_damping: Mapping[str, float] = None  # viscous B at each joint (link side)
 
     @property
     def n_joints(self) -> int:

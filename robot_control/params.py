@@ -34,11 +34,12 @@ class ParamSpec:
     per_joint: bool = False
     runtime: bool = True
     strict_minimum: bool = False
+    length: int | None = None  # a fixed-length list of floats (not per joint)
 
     @property
     def kind(self) -> type:
         """Python type of one element of the value."""
-        if self.per_joint:
+        if self.per_joint or self.length is not None:
             return float
         return type(self.default)
 
@@ -57,6 +58,12 @@ class ParamSpec:
 
     def validate(self, value: Value, n_joints: int | None = None) -> Value:
         """Return the normalised value, or raise GainError naming this parameter and the rule."""
+        if self.length is not None:
+            if not isinstance(value, Sequence) or isinstance(value, str) \
+                    or len(value) != self.length:
+                raise GainError(f'{self.name}: expected a list of {self.length} numbers, '
+                                f'got {value!r}')
+            return [self._check_number(v) for v in value]
         if self.per_joint:
             values = [value] if isinstance(value, (int, float)) and not isinstance(value, bool) \
                 else value

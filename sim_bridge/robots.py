@@ -119,4 +119,6 @@ def describe(name: str, model: mujoco.MjModel, mjcf: str, overrides: Mapping[str
         measured_names=tuple(motor_joints) + tuple(load_joints),
         motors=tuple(motors), reflected_rotor_inertia=reflected,
         gravity=tuple(float(g) for g in model.opt.gravity), has_ft_sensor=has_ft,
-        ft_frame=FT_SITE, spring_stiffness=stiffness)
+        ft_frame=FT_SITE, spring_stiffness=stiffness,
+        joint_damping={mujoco.mj_id2name(model, obj.mjOBJ_JOINT, j):
+                       float(model.dof_damping[model.jnt_dofadr[j]]) for j in range(model.njnt)})

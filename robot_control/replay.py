@@ -1,0 +1,378 @@
+"""Bag replay: a bag's recorded measurements and references through a controller, no simulator.
+
+Each ``/joint_states`` message is one tick. It is paired with the ``/<controller>/desired`` and
+``/motor_voltage`` messages of the same log time (and ``/wrench`` when the bag has it); the
+JointState becomes a Measurement again (current = effort / (r K_m) per motor), the desired point
+a ReferenceSample, and the controller the parameter file configures is called in time order.
+Its commands are compared with the recorded ``/motor_voltage``.
+
+Time base: the embedded runner hands the controller exactly ``control_period`` at every tick
+(see ``runner.run``), while the bag holds nanosecond stamps. A step between stamps that equals
+the period to the nanosecond is therefore given as ``control_period`` itself, so a controller
+that integrates sees the very same dt; any other step (a gap, another rate) is given as the
+difference of the stamps and counted as irregular.
+
+The bag is read with the non-seeking reader: a truncated bag replays its complete part. Bags
+that are malformed in a recoverable way are replayed as far as they allow, and the report says
+what was skipped and why: duplicate stamps (the first message is kept), out-of-order stamps
+(sorted), ticks missing their desired point or their command (skipped). A bag that cannot be
+replayed at all raises BagError naming the missing topics and listing the topics present.
+
+Pure: no rclpy, no simulator; ``sim_bridge.robots`` (and its parameter table) only build the
+RobotDescription of the robot the parameter file names, as the plant would.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from robot_control import messages as msgs
+from robot_control.bag import BagContents, BagMessage, read_bag
+from robot_control.controllers import CONTROLLERS, Controller
+from robot_control.errors import BagError, ConfigError
+from robot_control.model import RobotDescription
+from robot_control.scenario import Scenario, load_scenario
+from robot_control.signals import Measurement, ReferenceSample
+
+DEFAULT_TOLERANCE = 1e-9
+UNITS = {msgs.TOPIC_MOTOR_VOLTAGE: 'V'}
+
+
+def _size(value: float, topic: str) -> str:
+    """A difference with the topic's unit: '0.5 V'."""
+    unit = UNITS.get(topic, '')
+    return f'{value:.3g} {unit}' if unit else f'{value:.3g}'
+
+
+@dataclass(frozen=True)
+class TopicDifference:
+    """The largest absolute difference between replayed and recorded values on one topic.
+
+    ``index`` counts replayed ticks (0 = the first one replayed), ``time`` is its stamp [s],
+    ``channel`` the motor whose value differs most, with both values there.
+    """
+
+    topic: str
+    largest: float
+    index: int
+    time: float
+    channel: str
+    recorded: float
+    replayed: float
+
+    def describe(self) -> str:
+        """One line: the size of the difference and where it is largest."""
+        return (f'{self.topic}: largest difference {_size(self.largest, self.topic)} at tick '
+                f'{self.index} (t={self.time:.6f} s, {self.channel}: recorded '
+                f'{self.recorded:.9g}, replayed {self.replayed:.9g})')
+
+
+@dataclass
+class ReplayReport:
+    """What a replay found; ``ok`` when every compared value is within ``tolerance``.
+
+    Counts are per topic name: ``duplicates`` (messages dropped because an earlier one had the
+    same stamp), ``out_of_order`` (messages stamped before one that preceded them in the file),
+    ``skipped`` (ticks not replayed, by the topic whose message was absent), ``unpaired``
+    (desired/command messages with no joint state of the same stamp).
+    """
+
+    bag: Path
+    controller: str
+    tolerance: float
+    ticks: int
+    differences: dict[str, TopicDifference]
+    missing_topics: tuple[str, ...] = ()
+    present_topics: tuple[str, ...] = ()
+    skipped: dict[str, int] = field(default_factory=dict)
+    duplicates: dict[str, int] = field(default_factory=dict)
+    out_of_order: dict[str, int] = field(default_factory=dict)
+    unpaired: dict[str, int] = field(default_factory=dict)
+    irregular_steps: int = 0
+    truncated: bool = False
+    problem: str = ''
+
+    @property
+    def largest_difference(self) -> float:
+        """The largest difference over every compared topic (0 when nothing was compared)."""
+        return max((d.largest for d in self.differences.values()), default=0.0)
+
+    @property
+    def worst(self) -> TopicDifference | None:
+        """The topic whose difference is largest."""
+        return max(self.differences.values(), key=lambda d: d.largest, default=None)
+
+    @property
+    def ok(self) -> bool:
+        """Every replayed command within ``tolerance`` of the recorded one."""
+        return self.ticks > 0 and self.largest_difference <= self.tolerance
+
+    @property
+    def reader_problem(self) -> str:
+        """What the bag reader said at the truncation ('EndOfFile' rather than 'EndOfFile: ')."""
+        return self.problem.rstrip(': ') or 'no reason given'
+
+    @property
+    def skipped_ticks(self) -> int:
+        """Ticks (joint states) not replayed."""
+        return sum(self.skipped.values())
+
+    @property
+    def duplicate_stamps(self) -> int:
+        """Messages dropped as duplicates, all topics."""
+        return sum(self.duplicates.values())
+
+    @property
+    def out_of_order_stamps(self) -> int:
+        """Messages found out of order, all topics."""
+        return sum(self.out_of_order.values())
+
+    def lines(self) -> list[str]:
+        """The report as text, one fact per line, the verdict last."""
+        out = [f'replayed {self.ticks} ticks of {self.bag} through {self.controller}']
+        out += [d.describe() for d in self.differences.values()]
+        out.append(f'skipped ticks: {self.skipped_ticks}{_breakdown(self.skipped, "no ")}')
+        out.append(f'duplicate stamps: {self.duplicate_stamps}{_breakdown(self.duplicates)}')
+        out.append(f'out-of-order stamps: {self.out_of_order_stamps}'
+                   f'{_breakdown(self.out_of_order)}')
+        if self.unpaired:
+            out.append(f'unpaired messages: {sum(self.unpaired.values())}'
+                       f'{_breakdown(self.unpaired)}')
+        if self.irregular_steps:
+            out.append(f'irregular steps: {self.irregular_steps} (dt from the stamps, not the '
+                       'control period)')
+        if self.missing_topics:
+            out.append(f'missing topics: {", ".join(self.missing_topics)}')
+        out.append(f'truncated: yes, the reader stopped with {self.reader_problem}; replayed '
+                   'the complete part' if self.truncated else 'truncated: no')
+        out.append(self.verdict())
+        return out
+
+    def verdict(self) -> str:
+        """Within tolerance, or which topic differs and by how much."""
+        worst = self.worst
+        if self.ok:
+            return f'within tolerance {self.tolerance:g}'
+        if worst is None:
+            return 'nothing replayed'
+        return (f'beyond tolerance {self.tolerance:g}: {worst.topic} differs by '
+                f'{_size(worst.largest, worst.topic)} at tick {worst.index} '
+                f'(t={worst.time:.6f} s)')
+
+
+def _breakdown(counts: Mapping[str, int], prefix: str = '') -> str:
+    shown = {k: v for k, v in counts.items() if v}
+    if not shown:
+        return ''
+    return ' (' + ', '.join(f'{prefix}{k}: {v}' for k, v in shown.items()) + ')'
+
+
+@dataclass
+class _Stream:
+    """One topic's messages by log time, after sorting and dropping duplicates."""
+
+    by_time: dict[int, BagMessage]
+    duplicates: int
+    out_of_order: int
+
+
+def _stream(messages: Sequence[BagMessage]) -> _Stream:
+    out_of_order, latest = 0, None
+    for message in messages:
+        if latest is not None and message.log_time_ns < latest:
+            out_of_order += 1
+        else:
+            latest = message.log_time_ns
+    by_time: dict[int, BagMessage] = {}
+    duplicates = 0
+    # a stable sort keeps file order among equal stamps: the first one recorded wins
+    for message in sorted(messages, key=lambda m: m.log_time_ns):
+        if message.log_time_ns in by_time:
+            duplicates += 1
+        else:
+            by_time[message.log_time_ns] = message
+    return _Stream(by_time, duplicates, out_of_order)
+
+
+def sim_parameters(scenario: Scenario) -> dict[str, Any]:
+    """The scenario's sim_bridge parameters with their defaults, validated as the plant does."""
+    from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
+    return SIM_BRIDGE_PARAMETERS.resolve(dict(scenario.sim), where='sim_bridge')
+
+
+def robot_description(scenario: Scenario) -> RobotDescription:
+    """The RobotDescription the plant would build for ``scenario`` (no simulator is started)."""
+    from sim_bridge.robots import build_robot
+    resolved = sim_parameters(scenario)
+    _, description = build_robot(resolved['robot'], resolved)
+    return description
+
+
+def _missing_topics_error(path: Path, contents: BagContents, missing: Sequence[str],
+                          controller: str) -> BagError:
+    present = sorted(contents.messages)
+    text = (f'{path}: cannot replay through {controller}: no messages on '
+            f'{", ".join(missing)} (replay needs {msgs.TOPIC_JOINT_STATES}, '
+            f'{msgs.TOPIC_MOTOR_VOLTAGE} and {msgs.desired_topic(controller)}); the bag holds '
+            f'{", ".join(present) if present else "no messages"}')
+    others = [t[1:-len('/desired')] for t in present if t.endswith('/desired')]
+    if others and msgs.desired_topic(controller) in missing:
+        text += f' (recorded with {", ".join(others)}? use its parameter file)'
+    if contents.truncated:
+        text += f'; the bag is truncated ({contents.problem})'
+    return BagError(text)
+
+
+def _vector(message: Any, name: str, size: int, where: str) -> np.ndarray:
+    values = np.asarray(getattr(message, name), dtype=float)
+    if values.shape != (size,):
+        raise BagError(f'{where}: {name} has {values.size} values, expected {size}')
+    return values
+
+
+class _TickDecoder:
+    """Turns one tick's messages back into what the controller saw, checking their shape."""
+
+    def __init__(self, path: Path, robot: RobotDescription) -> None:
+        self.path = path
+        self.robot = robot
+        self.n = robot.n_joints
+        self.torque_per_amp = np.array([m.gear_ratio * m.torque_constant for m in robot.motors])
+
+    def measurement(self, state: BagMessage, wrench: BagMessage | None, voltage: np.ndarray
+                    ) -> Measurement:
+        """The Measurement of a JointState (and WrenchStamped); ``voltage`` last commanded."""
+        message, robot = state.message, self.robot
+        where = f'{self.path}: {state.topic} at t={state.log_time_ns * 1e-9:.6f} s'
+        names = tuple(message.name)
+        if names != robot.measured_names:
+            raise BagError(f'{where}: joint names {list(names)} do not match the encoders of '
+                           f'robot {robot.name!r} {list(robot.measured_names)} (was the bag '
+                           'recorded with another robot?)')
+        count = len(names)
+        effort = _vector(message, 'effort', count, where)
+        wrench_vector = None
+        if wrench is not None:
+            force, torque = wrench.message.wrench.force, wrench.message.wrench.torque
+            wrench_vector = np.array([force.x, force.y, force.z, torque.x, torque.y, torque.z])
+        return Measurement(time=msgs.seconds(message.header.stamp), names=names,
+                           position=_vector(message, 'position', count, where),
+                           velocity=_vector(message, 'velocity', count, where),
+                           effort=effort, current=effort[:self.n] / self.torque_per_amp,
+                           voltage=voltage, wrench=wrench_vector)
+
+    def reference(self, desired: BagMessage) -> ReferenceSample:
+        """The ReferenceSample of a one-point JointTrajectory."""
+        message, robot = desired.message, self.robot
+        where = f'{self.path}: {desired.topic} at t={desired.log_time_ns * 1e-9:.6f} s'
+        if tuple(message.joint_names) != robot.joint_names:
+            raise BagError(f'{where}: joint names {list(message.joint_names)} do not match '
+                           f'robot {robot.name!r} {list(robot.joint_names)}')
+        if len(message.points) != 1:
+            raise BagError(f'{where}: expected one trajectory point, got {len(message.points)}')
+        sample = msgs.reference_from_point(message.points[0])
+        for name in ('position', 'velocity', 'acceleration'):
+            if getattr(sample, name).shape != (len(robot.joint_names),):
+                raise BagError(f'{where}: {name} has {getattr(sample, name).size} values, '
+                               f'expected {len(robot.joint_names)}')
+        return sample
+
+    def command(self, voltage: BagMessage) -> np.ndarray:
+        """The recorded motor voltages."""
+        where = f'{self.path}: {voltage.topic} at t={voltage.log_time_ns * 1e-9:.6f} s'
+        return _vector(voltage.message, 'data', self.n, where)
+
+
+def _abs_difference(replayed: np.ndarray, recorded: np.ndarray) -> np.ndarray:
+    """|a - b|, 0 where both are NaN, inf where only one is not finite."""
+    difference = np.abs(replayed - recorded)
+    both = np.isnan(replayed) & np.isnan(recorded)
+    difference[np.isnan(difference)] = math.inf
+    difference[both] = 0.0
+    return difference
+
+
+def replay(bag_path: str | Path, scenario: Scenario | str | Path,
+           tolerance: float = DEFAULT_TOLERANCE) -> ReplayReport:
+    """Replay ``bag_path`` through the controller ``scenario`` configures; compare its commands.
+
+    ``scenario`` is a Scenario or the path of a parameter file. Raises BagError when the bag
+    cannot be read or lacks a topic replay needs, ConfigError/GainError for a bad parameter file.
+    """
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    if not (isinstance(tolerance, (int, float)) and tolerance >= 0.0):
+        raise ConfigError(f'tolerance={tolerance!r} must be a number >= 0')
+    path = Path(bag_path)
+    robot = robot_description(scenario)
+    period = float(sim_parameters(scenario)['control_period'])
+    controller: Controller = CONTROLLERS[scenario.controller_name](robot, scenario.controller)
+    contents = read_bag(path)
+
+    desired_topic = msgs.desired_topic(scenario.controller_name)
+    required = (msgs.TOPIC_JOINT_STATES, desired_topic, msgs.TOPIC_MOTOR_VOLTAGE)
+    missing = [t for t in required if not contents.topic(t)]
+    if missing:
+        raise _missing_topics_error(path, contents, missing, scenario.controller_name)
+    optional = (msgs.TOPIC_WRENCH,) if robot.has_ft_sensor else ()
+    topics = required + tuple(t for t in (msgs.TOPIC_WRENCH,) if contents.topic(t))
+    streams = {t: _stream(contents.topic(t)) for t in topics}
+    states = streams[msgs.TOPIC_JOINT_STATES].by_time
+    wrenches = streams[msgs.TOPIC_WRENCH].by_time if msgs.TOPIC_WRENCH in streams else None
+
+    decoder = _TickDecoder(path, robot)
+    motor_names = robot.motor_joint_names
+    period_ns = msgs.nanoseconds(period)
+    skipped = {t: 0 for t in topics if t != msgs.TOPIC_JOINT_STATES}
+    worst: TopicDifference | None = None
+    ticks = irregular = 0
+    previous_ns: int | None = None
+    last_command = np.zeros(robot.n_joints)
+    for stamp_ns, state in sorted(states.items()):
+        absent = [t for t in topics[1:] if stamp_ns not in streams[t].by_time]
+        if absent:
+            skipped[absent[0]] += 1
+            continue
+        wrench = wrenches[stamp_ns] if wrenches is not None else None
+        measurement = decoder.measurement(state, wrench, last_command)
+        reference = decoder.reference(streams[desired_topic].by_time[stamp_ns])
+        recorded = decoder.command(streams[msgs.TOPIC_MOTOR_VOLTAGE].by_time[stamp_ns])
+        if previous_ns is None or abs(stamp_ns - previous_ns - period_ns) <= 1:
+            dt = period  # exactly what the runner gave (to the stamps' nanosecond rounding)
+        else:
+            dt = (stamp_ns - previous_ns) * 1e-9
+            irregular += 1
+        command = np.asarray(controller.update(measurement, reference, dt), dtype=float)
+        if command.shape != recorded.shape:
+            raise BagError(f'{path}: {scenario.controller_name} commands {command.size} motors, '
+                           f'the bag records {recorded.size}')
+        difference = _abs_difference(command, recorded)
+        channel = int(np.argmax(difference))
+        if worst is None or difference[channel] > worst.largest:
+            worst = TopicDifference(msgs.TOPIC_MOTOR_VOLTAGE, float(difference[channel]), ticks,
+                                    measurement.time, motor_names[channel],
+                                    float(recorded[channel]), float(command[channel]))
+        last_command = recorded
+        previous_ns = stamp_ns
+        ticks += 1
+
+    if ticks == 0:
+        reasons = ', '.join(f'{n} without {t}' for t, n in skipped.items() if n)
+        raise BagError(f'{path}: no tick to replay: none of the {len(states)} joint states has '
+                       f'all of {", ".join(topics[1:])} at its stamp ({reasons})')
+    unpaired = {t: sum(1 for s in streams[t].by_time if s not in states) for t in topics[1:]}
+    return ReplayReport(
+        bag=path, controller=scenario.controller_name, tolerance=float(tolerance), ticks=ticks,
+        differences={worst.topic: worst} if worst is not None else {},
+        missing_topics=tuple(t for t in optional if t not in streams),
+        present_topics=tuple(sorted(contents.messages)),
+        skipped={t: n for t, n in skipped.items() if n},
+        duplicates={t: s.duplicates for t, s in streams.items() if s.duplicates},
+        out_of_order={t: s.out_of_order for t, s in streams.items() if s.out_of_order},
+        unpaired={t: n for t, n in unpaired.items() if n},
+        irregular_steps=irregular, truncated=contents.truncated, problem=contents.problem)
