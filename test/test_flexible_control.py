@@ -45,11 +45,14 @@ def test_pd_on_the_load_angle_is_refused_when_the_nominal_loop_is_unstable(robot
     with pytest.raises(GainError, match=r'PD/PID on the load angle of the flexible joint is '
                                         r'unstable for k_p=0.3'):
         JointPID(robot, {'feedback': 'joint', 'k_p': [0.3]})
-    # and the plant agrees: forced through, the loop oscillates with growing amplitude
-    log = run(pd('joint', 0.12, allow_unstable=True, **{'reference.amplitude': [1e-4]}), 0.4)
-    load = log.arrays()['position'][:, 1]
-    early, late = np.ptp(load[60:160]), np.ptp(load[300:400])
-    assert late > 3 * early
+    # and the plant agrees: forced through, a 0.1 mrad step grows into a full-voltage limit
+    # cycle hundreds of times larger, where the accepted gain settles
+    log = run(pd('joint', 0.12, allow_unstable=True, **{'reference.amplitude': [1e-4]}), 0.3)
+    data = log.arrays()
+    assert np.ptp(data['position'][200:, 1]) > 100 * 1e-4
+    assert np.abs(data['command'][200:]).max() == pytest.approx(12.0)
+    settled = run(pd('joint', 0.003, **{'reference.amplitude': [1e-2]}), 1.0).arrays()
+    assert settled['position'][-1, 1] == pytest.approx(1e-2, abs=1e-4)
 
 
 def test_state_feedback_step_settles_on_the_reference():
