@@ -1,13 +1,16 @@
 """MCAP bags, ROS 2 profile, CDR encoding, ros2msg schemas from the Jazzy type store.
 
 Schemas come from a maintained source -- the ``rosbags`` Jazzy type store -- never from text
-copied by hand. Bags are written in small chunks straight to an unbuffered file, so a crash
-loses at most the chunk being filled; the reader is non-seeking and returns every complete
-message of a truncated file.
+copied by hand. Bags are written in small chunks and the file is a complete MCAP after every
+chunk (see ``_CheckpointFile``), so a crash loses at most the chunk being filled; the reader is
+non-seeking and also returns every complete message of a file truncated some other way.
 """
 
 from __future__ import annotations
 
+import copy
+import io
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,36 +34,99 @@ def schema_name(msgtype: str) -> str:
     return msgtype
 
 
-class _FlushingFile:
-    """A buffered file that hands every write (the writer writes whole chunks) to the OS."""
+class _CheckpointFile:
+    """The file under an MCAP writer, kept a complete MCAP after every chunk.
+
+    The writer's bytes are held back until a chunk is finished; then they go to the file in
+    one ``pwrite`` together with a fresh tail (DataEnd, summary, footer, magic) written where
+    the previous tail began. A single write either happens or not, so whenever the process
+    dies the file ends in a valid footer: ``kill -9`` loses only the chunk being filled, and
+    every reader (ours, rosbags, ``ros2 bag``) opens what is left.
+    """
 
     def __init__(self, path: Path) -> None:
-        self._file = open(path, 'wb')
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._committed = 0
+        self._pending = bytearray()
 
     def write(self, data: bytes) -> int:
-        count = self._file.write(data)
-        self._file.flush()
-        return count
+        self._pending += data
+        return len(data)
 
     def tell(self) -> int:
-        return self._file.tell()
+        return self._committed + len(self._pending)
 
     def flush(self) -> None:
-        self._file.flush()
+        """Nothing: bytes reach the file at the next checkpoint."""
+
+    def commit(self, tail: bytes = b'') -> None:
+        """Write the held bytes and ``tail`` in one call; the tail is overwritten next time."""
+        os.pwrite(self._fd, bytes(self._pending) + tail, self._committed)
+        self._committed += len(self._pending)
+        self._pending.clear()
+        os.ftruncate(self._fd, self._committed + len(tail))
 
     def close(self) -> None:
+        os.close(self._fd)
+
+
+class _OffsetBuffer(io.BytesIO):
+    """A BytesIO whose tell() continues from ``start`` (for summary offsets)."""
+
+    def __init__(self, start: int) -> None:
+        super().__init__()
+        self._start = start
+
+    def tell(self) -> int:
+        return self._start + super().tell()
+
+
+def _checkpoint(writer: Any, file: _CheckpointFile) -> None:
+    """Commit the finished chunks with the tail ``writer.finish()`` would write now."""
+    stream_attr = '_Writer__stream'
+    stream = getattr(writer, stream_attr)
+    setattr(writer, stream_attr, None)
+    try:
+        clone = copy.deepcopy(writer)
+    finally:
+        setattr(writer, stream_attr, stream)
+    buffer = _OffsetBuffer(file.tell())
+    setattr(clone, stream_attr, buffer)
+    setattr(clone, '_Writer__chunk_builder', None)  # unfinished messages are not committed
+    clone.finish()
+    file.commit(buffer.getvalue())
+
+
+class _Checkpointed:
+    """Mixin: call ``_after_write`` after each message to checkpoint on finished chunks."""
+
+    _mcap: Any
+    _file: _CheckpointFile
+    _chunks = 0
+
+    def _after_write(self) -> None:
+        chunks = len(getattr(self._mcap, '_Writer__chunk_indices'))
+        if chunks != self._chunks:
+            self._chunks = chunks
+            _checkpoint(self._mcap, self._file)
+
+    def _finish(self) -> None:
+        self._mcap.finish()
+        self._file.commit()
         self._file.close()
 
 
-class BagWriter:
+class BagWriter(_Checkpointed):
     """Write ROS 2 messages given as dicts (see ``robot_control.messages``)."""
 
     def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
         from mcap_ros2.writer import Writer
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = _FlushingFile(self.path)
+        self._file = _CheckpointFile(self.path)
         self._writer = Writer(self._file, chunk_size=chunk_size)
+        self._mcap = self._writer._writer
+        _checkpoint(self._mcap, self._file)  # a valid (empty) bag from the start
         self._schemas: dict[str, Any] = {}
         self._topics: dict[str, str] = {}
         self._sequence = 0
@@ -79,12 +145,12 @@ class BagWriter:
         self._sequence += 1
         self._writer.write_message(topic, schema, message, log_time=log_time_ns,
                                    publish_time=log_time_ns, sequence=self._sequence)
+        self._after_write()
 
     def close(self) -> None:
         """Write the summary and close the file (idempotent)."""
         if not self.closed:
-            self._writer.finish()
-            self._file.close()
+            self._finish()
             self.closed = True
 
     def __enter__(self) -> 'BagWriter':
@@ -92,6 +158,47 @@ class BagWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class RawBagWriter(_Checkpointed):
+    """Write messages that are already CDR-serialized (from rclpy raw subscriptions)."""
+
+    def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+        from mcap.writer import CompressionType, Writer
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = _CheckpointFile(self.path)
+        self._writer = Writer(self._file, chunk_size=chunk_size,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile='ros2', library='robot_control')
+        self._mcap = self._writer
+        _checkpoint(self._mcap, self._file)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._sequence = 0
+        self.closed = False
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        """Declare ``topic`` (once) with its Jazzy schema."""
+        if msgtype not in self._schemas:
+            self._schemas[msgtype] = self._writer.register_schema(
+                schema_name(msgtype), 'ros2msg', message_definition(msgtype).encode())
+        if topic not in self._channels:
+            self._channels[topic] = self._writer.register_channel(
+                topic, 'cdr', self._schemas[msgtype])
+
+    def write_raw(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        """Append one serialized message."""
+        self._sequence += 1
+        self._writer.add_message(self._channels[topic], log_time=log_time_ns, data=data,
+                                 publish_time=log_time_ns, sequence=self._sequence)
+        self._after_write()
+
+    def close(self) -> None:
+        """Summary, footer, close (idempotent)."""
+        if not self.closed:
+            self._finish()
+            self.closed = True
 
 
 @dataclass(frozen=True)

@@ -91,3 +91,31 @@ def reference_from_point(point: Any) -> ReferenceSample:
         values = np.asarray(get(name), dtype=float)
         return values if values.size else np.zeros_like(position)
     return ReferenceSample(position, optional('velocities'), optional('accelerations'))
+
+
+def wrench_vector(wrench_msg: Any) -> np.ndarray:
+    """(fx, fy, fz, tx, ty, tz) of a geometry_msgs/WrenchStamped (dict-free object)."""
+    force, torque = wrench_msg.wrench.force, wrench_msg.wrench.torque
+    return np.array([force.x, force.y, force.z, torque.x, torque.y, torque.z])
+
+
+def measurement_from_joint_state(message: Any, wrench_msg: Any | None,
+                                 torque_per_amp: np.ndarray, voltage: np.ndarray
+                                 ) -> Measurement:
+    """What the controller sees, rebuilt from a JointState (and WrenchStamped).
+
+    Works on rclpy messages and on decoded bag messages alike. The motor current is
+    effort / (r K_m) on the motor channels (the inverse of ``joint_state``).
+    """
+    effort = np.asarray(message.effort, dtype=float)
+    return Measurement(time=seconds(message.header.stamp), names=tuple(message.name),
+                       position=np.asarray(message.position, dtype=float),
+                       velocity=np.asarray(message.velocity, dtype=float),
+                       effort=effort, current=effort[:len(torque_per_amp)] / torque_per_amp,
+                       voltage=voltage,
+                       wrench=None if wrench_msg is None else wrench_vector(wrench_msg))
+
+
+def torque_per_amp(motors: Sequence[Any]) -> np.ndarray:
+    """r K_m per motor: joint torque per ampere (JointState effort = this x current)."""
+    return np.array([m.gear_ratio * m.torque_constant for m in motors])

@@ -5,8 +5,9 @@ Nothing here imports MuJoCo: controllers see only this (DESIGN.md, Layers).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Mapping
+import json
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -98,3 +99,21 @@ class RobotDescription:
     def voltage_limits(self) -> np.ndarray:
         """V_max per motor."""
         return np.array([m.voltage_limit for m in self.motors])
+
+
+def description_to_json(robot: RobotDescription, control_period: float) -> str:
+    """The description as JSON (published latched on /robot_description by sim_bridge)."""
+    data = asdict(robot)
+    data['motors'] = [asdict(m) for m in robot.motors]
+    data['control_period'] = control_period
+    return json.dumps(data)
+
+
+def description_from_json(text: str) -> tuple[RobotDescription, float]:
+    """Inverse of description_to_json: (description, control period)."""
+    data: dict[str, Any] = json.loads(text)
+    period = float(data.pop('control_period'))
+    data['motors'] = tuple(MotorParams(**m) for m in data['motors'])
+    for key in ('joint_names', 'motor_joint_names', 'measured_names', 'gravity'):
+        data[key] = tuple(data[key])
+    return RobotDescription(**data), period

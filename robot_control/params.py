@@ -78,6 +78,11 @@ class ParamSpec:
                 raise GainError(f'{self.name}: expected {n_joints} values (one per joint), '
                                 f'got {len(values)}')
             return [self._check_number(v) for v in values]
+        if isinstance(self.default, list):  # a list of strings (topic names and the like)
+            if not isinstance(value, Sequence) or isinstance(value, str) \
+                    or not all(isinstance(v, str) for v in value):
+                raise GainError(f'{self.name}: expected a list of strings, got {value!r}')
+            return list(value)
         if isinstance(self.default, bool):
             if not isinstance(value, bool):
                 raise GainError(f'{self.name}: expected true or false, got {value!r}')

@@ -242,7 +242,7 @@ class _TickDecoder:
         self.path = path
         self.robot = robot
         self.n = robot.n_joints
-        self.torque_per_amp = np.array([m.gear_ratio * m.torque_constant for m in robot.motors])
+        self.torque_per_amp = msgs.torque_per_amp(robot.motors)
 
     def measurement(self, state: BagMessage, wrench: BagMessage | None, voltage: np.ndarray
                     ) -> Measurement:
@@ -254,17 +254,10 @@ class _TickDecoder:
             raise BagError(f'{where}: joint names {list(names)} do not match the encoders of '
                            f'robot {robot.name!r} {list(robot.measured_names)} (was the bag '
                            'recorded with another robot?)')
-        count = len(names)
-        effort = _vector(message, 'effort', count, where)
-        wrench_vector = None
-        if wrench is not None:
-            force, torque = wrench.message.wrench.force, wrench.message.wrench.torque
-            wrench_vector = np.array([force.x, force.y, force.z, torque.x, torque.y, torque.z])
-        return Measurement(time=msgs.seconds(message.header.stamp), names=names,
-                           position=_vector(message, 'position', count, where),
-                           velocity=_vector(message, 'velocity', count, where),
-                           effort=effort, current=effort[:self.n] / self.torque_per_amp,
-                           voltage=voltage, wrench=wrench_vector)
+        for name in ('position', 'velocity', 'effort'):
+            _vector(message, name, len(names), where)
+        return msgs.measurement_from_joint_state(
+            message, None if wrench is None else wrench.message, self.torque_per_amp, voltage)
 
     def reference(self, desired: BagMessage) -> ReferenceSample:
         """The ReferenceSample of a one-point JointTrajectory."""

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from robot_control.errors import CommandError, ConfigError
+from robot_control.messages import torque_per_amp
 from robot_control.signals import Measurement
 from sim_bridge.environment import LoadTorque, Wall
 from sim_bridge.motors import DriveArrays, current_limited_voltage
@@ -61,7 +62,7 @@ class Plant:
         desc = self.description
         self._n = desc.n_joints
         self._drive = DriveArrays.from_params(list(desc.motors))
-        self._torque_per_amp = np.array([m.torque_constant * m.gear_ratio for m in desc.motors])
+        self._torque_per_amp = torque_per_amp(desc.motors)
         self._current_adr = self.model.actuator_actadr[:self._n].copy()
         self._bind_joints()
         self._bind_sensors()

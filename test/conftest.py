@@ -35,3 +35,14 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
         terminalreporter.write_line('ROS tests: rclpy available, none skipped for want of it')
     else:
         terminalreporter.write_line(f'ROS tests skipped (no rclpy): {len(ros)}')
+
+
+@pytest.fixture
+def ros_graph(tmp_path):
+    """A private ROS 2 domain for one test, cleaned up whatever happens."""
+    from ros_harness import RosGraph
+    graph = RosGraph(tmp_path)
+    try:
+        yield graph
+    finally:
+        graph.close()

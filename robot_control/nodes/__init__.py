@@ -1,0 +1,1 @@
+"""rclpy adapters: declare, subscribe, convert, call the core, publish. Nothing else."""

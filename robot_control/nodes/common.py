@@ -1,0 +1,147 @@
+"""Shared rclpy glue: parameters from ParamTables, dict -> message, QoS, the main idiom."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, Callable, Mapping
+
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from robot_control.errors import RobotControlError
+from robot_control.params import ParamSpec, ParamTable
+
+# Lockstep-safe: reliable, the latest sample only, kept for late joiners (a restarted
+# controller gets the measurement the simulator is waiting on).
+LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """A ParameterDescriptor from a declared spec (description with unit, range, read-only)."""
+    desc = ParameterDescriptor(name=spec.name, description=spec.describe(),
+                               read_only=not spec.runtime)
+    if spec.per_joint or spec.length is not None:
+        # one number for every joint, or a list: both are accepted (validated by the spec)
+        desc.dynamic_typing = True
+    elif isinstance(spec.default, bool) or isinstance(spec.default, str):
+        pass
+    elif isinstance(spec.default, int) and spec.minimum is not None and spec.maximum is not None:
+        desc.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                           to_value=int(spec.maximum), step=0)]
+    elif isinstance(spec.default, float) and spec.minimum is not None \
+            and spec.maximum is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum),
+                                                        to_value=float(spec.maximum),
+                                                        step=0.0)]
+    if spec.choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+    return desc
+
+
+def ros_default(spec: ParamSpec) -> Any:
+    """The default as a value rclpy can type (an empty list is typed as a double array)."""
+    if spec.per_joint or spec.length is not None:  # dynamically typed: None = not set
+        return [float(v) for v in spec.default] if spec.default else None
+    if isinstance(spec.default, list):
+        return list(spec.default) or Parameter.Type.STRING_ARRAY
+    return spec.default
+
+
+def declare_table(node: Node, table: ParamTable, overrides: Mapping[str, Any] | None = None
+                  ) -> dict[str, Any]:
+    """Declare every spec; return the values the node was started with (flat names)."""
+    values = {}
+    for spec in table:
+        param = node.declare_parameter(spec.name, ros_default(spec), descriptor(spec))
+        values[spec.name] = plain(param.value)
+    return values
+
+
+def plain(value: Any) -> Any:
+    """rclpy parameter value to plain Python (arrays to lists, unset to [])."""
+    if value is None:
+        return []
+    if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
+        return [v for v in value]
+    return value
+
+
+def changes_of(parameters: list[Parameter]) -> dict[str, Any]:
+    """{name: plain value} of a set-parameters request."""
+    return {p.name: plain(p.value) for p in parameters}
+
+
+def refuse(reason: str) -> SetParametersResult:
+    """A refused update, with the rule that failed."""
+    return SetParametersResult(successful=False, reason=reason)
+
+
+def accept() -> SetParametersResult:
+    """An accepted update."""
+    return SetParametersResult(successful=True)
+
+
+def validating(check: Callable[[dict[str, Any]], None]) -> Callable:
+    """An on-set callback: ``check(changes)`` raises to refuse; no side effects here."""
+    def callback(parameters: list[Parameter]) -> SetParametersResult:
+        try:
+            check(changes_of(parameters))
+        except (RobotControlError, ValueError) as error:
+            return refuse(str(error))
+        return accept()
+    return callback
+
+
+def fill(message: Any, values: Mapping[str, Any]) -> Any:
+    """Copy a dict built by robot_control.messages into an rclpy message, recursively."""
+    for name, value in values.items():
+        current = getattr(message, name)
+        if isinstance(value, Mapping):
+            fill(current, value)
+        elif isinstance(value, list) and value and isinstance(value[0], Mapping):
+            element_type = type(message).get_fields_and_field_types()[name]
+            cls = _message_class(element_type)
+            setattr(message, name, [fill(cls(), v) for v in value])
+        else:
+            setattr(message, name, value)
+    return message
+
+
+def _message_class(field_type: str) -> type:
+    """'sequence<trajectory_msgs/JointTrajectoryPoint>' -> the class."""
+    inner = field_type[field_type.index('<') + 1:field_type.rindex('>')].split(',')[0]
+    package, name = inner.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    return getattr(module, name)
+
+
+def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """The Jazzy main idiom: init, spin, destroy on Ctrl-C or shutdown, try_shutdown."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RobotControlError as error:
+        print(f'error: {error}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,85 @@
+"""``ros2 run robot_control recorder``: the graph's topics to an MCAP bag, crash-safe.
+
+Messages are taken as rclpy serialized CDR (raw subscriptions) and written with the ros2
+profile and the Jazzy ros2msg schemas, in small chunks flushed at once, so ``kill -9`` loses
+at most the chunk being filled. Log time is the message's header stamp when it has one, else
+the node's clock (sim time with use_sim_time, which the launch files set).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rosidl_runtime_py.utilities import get_message
+
+from robot_control.bag import DEFAULT_CHUNK_SIZE, RawBagWriter
+from robot_control.nodes.common import STREAM, declare_table, spin_node
+from robot_control.params import ParamSpec, table
+
+RECORDER_PARAMETERS = table([
+    ParamSpec('output', 'out/recording.mcap', '', 'bag file to write', runtime=False),
+    ParamSpec('topics', ['/joint_states', '/motor_voltage', '/wrench'], '', 'topics to record '
+              '(those with a publisher are subscribed as they appear)', runtime=False),
+    ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'bytes', 'MCAP chunk size: what a crash can '
+              'lose at most', minimum=512, maximum=1 << 24, runtime=False),
+])
+
+
+class RecorderNode(Node):
+    """Subscribes to the configured topics (and any ``*/desired``, ``*/state``) and writes."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        values = RECORDER_PARAMETERS.resolve(declare_table(self, RECORDER_PARAMETERS),
+                                             where='recorder')
+        self.output = Path(values['output'])
+        self.wanted = values['topics']
+        self.bag = RawBagWriter(self.output, chunk_size=values['chunk_size'])
+        self.subscribed: dict[str, Any] = {}
+        self.count = 0
+        self.create_timer(0.1, self._discover)
+        self._discover()
+        self.get_logger().info(f'recording {", ".join(self.wanted)} to {self.output}')
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscribed or not types:
+                continue
+            if topic in self.wanted or topic.endswith(('/desired', '/state')) and \
+                    types[0] in ('trajectory_msgs/msg/JointTrajectory',
+                                 'std_msgs/msg/Float64MultiArray'):
+                self._subscribe(topic, types[0])
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        cls = get_message(msgtype)
+        stamped = 'header' in cls.get_fields_and_field_types()
+        self.bag.add_topic(topic, msgtype)
+
+        def write(raw: bytes) -> None:
+            if stamped:
+                stamp = deserialize_message(raw, cls).header.stamp
+                log_time = stamp.sec * 1_000_000_000 + stamp.nanosec
+            else:
+                log_time = self.get_clock().now().nanoseconds
+            self.bag.write_raw(topic, raw, log_time)
+            self.count += 1
+        self.subscribed[topic] = self.create_subscription(cls, topic, write, STREAM, raw=True)
+        self.get_logger().info(f'subscribed {topic} [{msgtype}]')
+
+    def close(self) -> None:
+        """Finish the bag (summary, footer)."""
+        self.bag.close()
+        self.get_logger().info(f'wrote {self.count} messages to {self.output}')
+
+
+def main(args: list[str] | None = None) -> int:
+    """Spin until SIGINT/SIGTERM (rclpy turns both into a shutdown), then close the bag."""
+    return spin_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

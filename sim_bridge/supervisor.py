@@ -1,0 +1,98 @@
+"""The drive supervisor: watchdog, e-stop, rejection counts, overrun statistics (pure).
+
+Kept apart from the node so it is tested without ROS; every transition is logged once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+
+@dataclass
+class Supervisor:
+    """State of the safety layer in front of the drives."""
+
+    timeout: float
+    last_command: float | None = None
+    stale: bool = False
+    estopped: bool = False
+    rejections: dict[str, int] = field(default_factory=dict)
+    ticks: int = 0
+    overruns: int = 0
+    worst_lateness: float = 0.0
+    _waiting_since: float | None = None
+    _said_waiting: bool = False
+
+    def fresh(self, now: float, logger: Any) -> None:
+        """A valid command arrived at ``now``; a stale drive resumes."""
+        if self.stale:
+            logger.info('fresh command: resuming')
+        self.stale = False
+        self.last_command = now
+        self._said_waiting = False
+
+    def expired(self, now: float, logger: Any) -> bool:
+        """True (and stale, said once) when the last command is older than the timeout."""
+        if self.last_command is None or now - self.last_command <= self.timeout + 1e-12:
+            return self.stale
+        if not self.stale:
+            logger.warn(f'watchdog: no command for {now - self.last_command:.3f} s '
+                        f'(> {self.timeout:g} s): zero volts until a fresh command')
+        self.stale = True
+        return True
+
+    def rejected(self, reason: str, logger: Any) -> None:
+        """Count a rejected command; say each distinct reason once."""
+        key = reason.split(':')[0] if 'publish on' in reason else reason.split('=')[0]
+        if key not in self.rejections:
+            logger.warn(f'rejected command: {reason} (holding the last safe command)')
+        self.rejections[key] = self.rejections.get(key, 0) + 1
+
+    def estop(self, logger: Any) -> None:
+        """Latch zero volts."""
+        if not self.estopped:
+            logger.warn('e-stop: zero volts, latched until ~/clear_estop')
+        self.estopped = True
+
+    def clear_estop(self, logger: Any) -> None:
+        """Release the latch (commands flow again)."""
+        if self.estopped:
+            logger.info('e-stop cleared')
+        self.estopped = False
+
+    def published(self, now: float) -> None:
+        """A measurement went out; in lockstep we now wait for its answer."""
+        self._waiting_since = now
+
+    def check_waiting(self, now: float, sim_time: float, waiting: bool, logger: Any) -> None:
+        """Say once that the simulation is paused for want of a command."""
+        if not waiting or self._waiting_since is None:
+            return
+        if now - self._waiting_since > max(self.timeout, 1.0) and not self._said_waiting:
+            logger.warn(f'lockstep: waiting for a command on motor_voltage (sim paused at '
+                        f't={sim_time:.3f} s)')
+            self._said_waiting = True
+
+    def tick(self, period: float, lateness: float) -> None:
+        """Realtime statistics: an overrun is a tick that ended after its deadline."""
+        self.ticks += 1
+        if lateness > 0.0:
+            self.overruns += 1
+        self.worst_lateness = max(self.worst_lateness, lateness)
+
+    def reset(self) -> None:
+        """After a simulation reset: nothing stale, no pending watchdog."""
+        self.last_command = None
+        self.stale = False
+        self._said_waiting = False
+
+    def status(self, plant: Any) -> dict[str, str]:
+        """Key-values for ~/status."""
+        overrun = 100.0 * self.overruns / self.ticks if self.ticks else 0.0
+        return {'sim_time': f'{plant.time:.6f}', 'stale': str(self.stale).lower(),
+                'estop': str(self.estopped).lower(),
+                'rejected_commands': str(plant.rejected_commands),
+                'rejections': ', '.join(f'{k}: {v}' for k, v in self.rejections.items()),
+                'overrun_percent': f'{overrun:.2f}',
+                'worst_lateness_ms': f'{self.worst_lateness * 1e3:.3f}'}

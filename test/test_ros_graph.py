@@ -1,0 +1,200 @@
+"""sim_bridge and the controllers as real processes over real DDS (marker ``ros``)."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+
+from conftest import CONFIG, HAVE_RCLPY
+
+pytestmark = pytest.mark.ros
+
+if HAVE_RCLPY:
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from std_srvs.srv import SetBool, Trigger
+
+    KEEP_ALL = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    STREAM = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def params(name: str) -> tuple[str, ...]:
+    return ('--params-file', str(CONFIG / name))
+
+
+class Collector:
+    """Keeps every message of a topic with its wall receive time."""
+
+    def __init__(self, graph, msg_type, topic, qos=None):
+        self.messages: list = []
+        self.times: list[float] = []
+        graph.node.create_subscription(msg_type, topic, self._on, qos or STREAM)
+
+    def _on(self, message):
+        self.messages.append(message)
+        self.times.append(time.monotonic())
+
+    def last_stamp(self) -> float:
+        if not self.messages:
+            return -1.0
+        stamp = self.messages[-1].header.stamp
+        return stamp.sec + stamp.nanosec * 1e-9
+
+
+def status_fields(message) -> dict[str, str]:
+    return {kv.key: kv.value for kv in message.values}
+
+
+def test_lockstep_over_ros_reproduces_the_embedded_runner(ros_graph):
+    from robot_control.runner import run
+    from robot_control.scenario import load_scenario
+    config = 'pid_disturbance.yaml'
+    ros_graph.start('sim_bridge.node', *params(config))
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
+    ros_graph.start('robot_control.nodes.joint_pid_controller', *params(config))
+    ros_graph.spin_until(lambda: states.last_stamp() >= 2.0, 30.0, '2 s of sim time')
+    embedded = run(load_scenario(CONFIG / config), 2.0)
+    by_time = {round(t * 1e9): p for t, p in zip(embedded.time, embedded.position)}
+    compared = 0
+    worst = 0.0
+    for message in states.messages:
+        key = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
+        if key in by_time:
+            worst = max(worst, float(np.max(np.abs(np.asarray(message.position)
+                                                   - by_time[key]))))
+            compared += 1
+    assert compared == len(embedded.time)  # every tick of 2 s, none missing
+    assert worst <= 1e-12
+
+
+def test_gain_above_the_routh_bound_is_refused_and_nothing_changes(ros_graph):
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'))
+    ros_graph.start('robot_control.nodes.joint_pid_controller', '-p', 'model.inertia:=[0.01]',
+                    '-p', 'model.damping:=[0.1]', '-p', 'k_p:=2.0', '-p', 'k_d:=0.05', '-p',
+                    'k_i:=20.0')
+    ros_graph.wait_for_node('joint_pid_controller')
+    ros_graph.spin_until(lambda: 'controlling' in ros_graph.log('joint_pid_controller'), 15,
+                         'the controller to get the robot description')
+    result = ros_graph.set_parameter('joint_pid_controller', 'k_i', 35)
+    assert not result.successful
+    assert 'k_i=35 exceeds k_p(B+k_d)/J=30' in result.reason
+    assert ros_graph.get_parameter('joint_pid_controller', 'k_i') == pytest.approx(20.0)
+    result = ros_graph.set_parameter('joint_pid_controller', 'k_i', 25.0)
+    assert result.successful, result.reason
+    assert ros_graph.get_parameter('joint_pid_controller', 'k_i') == pytest.approx(25.0)
+
+
+def test_load_torque_parameter_moves_the_p_controlled_joint_by_d_over_kp(ros_graph):
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'))
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
+    ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'),
+                    '-p', 'k_i:=0.0', '-p', 'reference.type:=constant')
+    ros_graph.spin_until(lambda: states.last_stamp() >= 0.3, 20, 'sim time 0.3 s')
+    before = states.messages[-1].position[0]
+    result = ros_graph.set_parameter('sim_bridge', 'load_torque', [0.3])
+    assert result.successful, result.reason
+    start = states.last_stamp()
+    ros_graph.spin_until(lambda: states.last_stamp() >= start + 0.6, 20, '0.6 s more')
+    moved = before - states.messages[-1].position[0]
+    k_p, gear = 0.003, 100.0
+    assert moved == pytest.approx((0.3 / gear) / k_p / gear, rel=0.02)  # D/k_p at the motor
+    for name, value, reason in (('watchdog_timeout', 0.0, 'watchdog_timeout=0 must be > 0'),
+                                ('watchdog_timeout', -1.0, 'watchdog_timeout out of range'),
+                                ('load_torque', [math.nan], 'load_torque=nan is not finite'),
+                                ('physics_step', 0.002, 'read-only parameter: physics_step')):
+        result = ros_graph.set_parameter('sim_bridge', name, value)
+        assert not result.successful and reason in result.reason, result.reason
+    assert ros_graph.get_parameter('sim_bridge', 'load_torque') == [0.3]
+    assert ros_graph.get_parameter('sim_bridge', 'watchdog_timeout') == pytest.approx(0.1)
+
+
+def test_realtime_rate_and_watchdog_when_the_controller_dies(ros_graph):
+    realtime = ('-p', 'mode:=realtime', '-p', 'control_period:=0.004', '-p',
+                'watchdog_timeout:=0.1')
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'), *realtime)
+    states = Collector(ros_graph, JointState, '/joint_states')
+    applied = Collector(ros_graph, Float64MultiArray, '/sim_bridge/applied_voltage')
+    status = Collector(ros_graph, DiagnosticStatus, '/sim_bridge/status')
+    controller = ros_graph.start('robot_control.nodes.joint_pid_controller',
+                                 *params('pid_step.yaml'), '-p', 'reference.amplitude:=[1.0]',
+                                 label='controller')
+    ros_graph.spin_until(lambda: applied.messages and abs(applied.messages[-1].data[0]) > 1,
+                         20, 'the controller to drive the motor')
+    count0, t0 = len(states.messages), time.monotonic()
+    ros_graph.spin_for(2.0)
+    rate = (len(states.messages) - count0) / (time.monotonic() - t0)
+    assert rate == pytest.approx(250.0, rel=0.1)
+    ros_graph.stop(controller, signal.SIGKILL)
+    killed = time.monotonic()
+    ros_graph.spin_until(lambda: applied.messages and applied.messages[-1].data[0] == 0.0, 5,
+                         'zero volts')
+    zero_at = next(t for t, m in zip(applied.times, applied.messages)
+                   if t >= killed and m.data[0] == 0.0)
+    assert zero_at - killed < 0.1 + 0.1  # watchdog timeout + delivery slack
+    ros_graph.spin_until(lambda: status.messages and
+                         status_fields(status.messages[-1])['stale'] == 'true', 3, 'stale')
+    assert 'watchdog: no command' in ros_graph.log('sim_bridge')
+    fields = status_fields(status.messages[-1])
+    assert float(fields['real_time_factor']) == pytest.approx(1.0, rel=0.1)
+    ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'),
+                    '-p', 'reference.amplitude:=[1.0]', label='controller2')
+    ros_graph.spin_until(lambda: status_fields(status.messages[-1])['stale'] == 'false', 20,
+                         'the restarted controller to take over')
+
+
+def test_bad_commands_and_a_second_publisher_are_rejected_and_counted(ros_graph):
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'))
+    status = Collector(ros_graph, DiagnosticStatus, '/sim_bridge/status')
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
+    publisher = ros_graph.node.create_publisher(Float64MultiArray, 'motor_voltage', STREAM)
+    ros_graph.spin_until(lambda: publisher.get_subscription_count() > 0, 10, 'sim_bridge')
+    ros_graph.spin_until(lambda: states.messages, 10, 'the first measurement')
+    for data in ([math.nan], [1.0, 2.0], [math.inf]):
+        publisher.publish(Float64MultiArray(data=data))
+        ros_graph.spin_for(0.2)
+    ros_graph.spin_until(lambda: status.messages and
+                         status_fields(status.messages[-1])['rejected_commands'] == '3', 5,
+                         '3 rejections in ~/status')
+    second = ros_graph.node.create_publisher(Float64MultiArray, 'motor_voltage', STREAM)
+    ros_graph.spin_for(0.6)  # the graph watcher runs at 5 Hz
+    publisher.publish(Float64MultiArray(data=[1.0]))
+    ros_graph.spin_until(lambda: '2 nodes publish on motor_voltage' in ros_graph.log(
+        'sim_bridge'), 5, 'the two-publisher refusal')
+    del second
+    log = ros_graph.log('sim_bridge')
+    assert 'motor_voltage[0]=nan is not finite' in log
+    assert 'motor_voltage has 2 values, expected 1' in log
+
+
+def test_pause_step_reset_and_estop_services(ros_graph):
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'))
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
+    applied = Collector(ros_graph, Float64MultiArray, '/sim_bridge/applied_voltage')
+    ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
+    ros_graph.spin_until(lambda: states.last_stamp() > 0.2, 20, 'running')
+    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True)).success
+    ros_graph.spin_for(0.3)
+    frozen = states.last_stamp()
+    ros_graph.spin_for(0.3)
+    assert states.last_stamp() == frozen
+    assert ros_graph.call(Trigger, '/sim_bridge/step', Trigger.Request()).success
+    ros_graph.spin_until(lambda: states.last_stamp() > frozen, 5, 'one step')
+    assert states.last_stamp() == pytest.approx(frozen + 0.001, abs=1e-9)
+    assert ros_graph.call(Trigger, '/sim_bridge/estop', Trigger.Request()).success
+    ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False))
+    ros_graph.call(Trigger, '/sim_bridge/step', Trigger.Request())  # refused: not paused
+    publisher_kick = states.last_stamp()
+    ros_graph.spin_until(lambda: states.last_stamp() > publisher_kick + 0.05, 10, 'running')
+    assert all(v == 0.0 for m in applied.messages[-20:] for v in m.data)
+    assert ros_graph.call(Trigger, '/sim_bridge/clear_estop', Trigger.Request()).success
+    ros_graph.spin_until(lambda: any(abs(v) > 0 for v in applied.messages[-1].data) or
+                         states.last_stamp() > 5, 10, 'volts again')
+    assert ros_graph.call(Trigger, '/sim_bridge/reset', Trigger.Request()).success
+    ros_graph.spin_until(lambda: states.last_stamp() < 0.05, 5, 'time back near 0')
