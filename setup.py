@@ -10,6 +10,9 @@ NODES = [
     'sim_bridge = sim_bridge.node:main',
     'recorder = robot_control.nodes.recorder:main',
     'joint_pd_controller = robot_control.nodes.joint_pd_controller:main',
+    'joint_pid_controller = robot_control.nodes.joint_pid_controller:main',
+    'state_feedback_controller = robot_control.nodes.state_feedback_controller:main',
+    'player = robot_control.nodes.player:main',
 ]
 
 setup(
@@ -39,7 +42,8 @@ setup(
         'test': ['pytest>=7'],
         # pure-Python runtime needs of a source-built ROS 2 Jazzy when used from this venv
         'ros': ['lark', 'typing_extensions', 'packaging', 'psutil', 'argcomplete',
-                'osrf_pycommon', 'catkin_pkg', 'empy==3.3.4', 'netifaces'],
+                'osrf_pycommon', 'catkin_pkg', 'empy==3.3.4', 'netifaces',
+                'colcon-common-extensions'],
     },
     zip_safe=False,
     maintainer='robot_control maintainers',

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from typing import Any, Callable, Mapping
 
@@ -138,6 +139,9 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
         print(f'error: {error}', file=sys.stderr)
         return 2
     finally:
+        # a second Ctrl-C (ros2 launch sends one, the terminal another) must not cut the
+        # clean-up short: the recorder closes its bag here
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             close = getattr(node, 'close', None)
             if close is not None:

@@ -16,9 +16,14 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosidl_runtime_py.utilities import get_message
 
+from robot_control import messages as msgs
 from robot_control.bag import DEFAULT_CHUNK_SIZE, RawBagWriter
 from robot_control.nodes.common import STREAM, declare_table, spin_node
 from robot_control.params import ParamSpec, table
+
+KNOWN_TYPES = {msgs.TOPIC_JOINT_STATES: msgs.JOINT_STATE,
+               msgs.TOPIC_MOTOR_VOLTAGE: msgs.FLOAT64_ARRAY,
+               msgs.TOPIC_WRENCH: msgs.WRENCH_STAMPED}
 
 RECORDER_PARAMETERS = table([
     ParamSpec('output', 'out/recording.mcap', '', 'bag file to write', runtime=False),
@@ -41,6 +46,9 @@ class RecorderNode(Node):
         self.bag = RawBagWriter(self.output, chunk_size=values['chunk_size'])
         self.subscribed: dict[str, Any] = {}
         self.count = 0
+        for topic in self.wanted:  # the graph's own topics: no need to wait for discovery
+            if topic in KNOWN_TYPES:
+                self._subscribe(topic, KNOWN_TYPES[topic])
         self.create_timer(0.1, self._discover)
         self._discover()
         self.get_logger().info(f'recording {", ".join(self.wanted)} to {self.output}')

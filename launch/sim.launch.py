@@ -1,0 +1,65 @@
+"""sim_bridge + the scenario's controller (+ recorder): one simulated robot under control.
+
+    ros2 launch robot_control sim.launch.py scenario:=pid_step [record:=true]
+        [bag:=out/pid_step.mcap] [mode:=lockstep|realtime]
+
+``scenario`` names a file in share/robot_control/config (or is a path to a parameter file);
+the controller started is the one whose section the file has. Every node gets the same file.
+"""
+
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, TimerAction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+CONTROLLERS = ('joint_pd_controller', 'joint_pid_controller', 'state_feedback_controller')
+
+
+def scenario_file(name: str) -> Path:
+    """A scenario name from the package's config/, or a path."""
+    path = Path(name)
+    if path.suffix == '.yaml' and path.exists():
+        return path.resolve()
+    return Path(get_package_share_directory('robot_control')) / 'config' / f'{name}.yaml'
+
+
+def nodes(context):
+    """The nodes the scenario file configures."""
+    scenario = LaunchConfiguration('scenario').perform(context)
+    path = scenario_file(scenario)
+    sections = yaml.safe_load(path.read_text())
+    controllers = [c for c in CONTROLLERS if c in sections]
+    mode = LaunchConfiguration('mode').perform(context)
+    overrides = {'mode': mode} if mode else {}
+    graph = [Node(package='robot_control', executable='sim_bridge', name='sim_bridge',
+                  parameters=[str(path), overrides], output='screen')]
+    graph += [Node(package='robot_control', executable=c, name=c,
+                   parameters=[str(path)], output='screen') for c in controllers]
+    if LaunchConfiguration('record').perform(context).lower() not in ('true', '1', 'yes'):
+        return graph
+    bag = LaunchConfiguration('bag').perform(context) or f'out/{path.stem}.mcap'
+    actions = [Node(package='robot_control', executable='recorder', name='recorder',
+                    parameters=[{'output': bag, 'use_sim_time': True,
+                                 'topics': ['/joint_states', '/motor_voltage', '/wrench']}],
+                    output='screen')]
+    # the simulation starts once the recorder listens, so the bag begins at t = 0
+    actions.append(TimerAction(period=2.0, actions=graph))
+    return actions
+
+
+def generate_launch_description() -> LaunchDescription:
+    """Arguments: scenario, record, bag, mode."""
+    return LaunchDescription([
+        DeclareLaunchArgument('scenario', default_value='pid_step',
+                              description='config/<scenario>.yaml or a parameter file path'),
+        DeclareLaunchArgument('record', default_value='false',
+                              description='also start the MCAP recorder'),
+        DeclareLaunchArgument('bag', default_value='', description='bag path (record:=true)'),
+        DeclareLaunchArgument('mode', default_value='',
+                              description='override sim_bridge mode: lockstep or realtime'),
+        OpaqueFunction(function=nodes),
+    ])

@@ -1,0 +1,73 @@
+"""The ROS user's path: colcon build, ros2 run, ros2 launch (marker ``ros``)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope='module')
+def workspace(tmp_path_factory):
+    """The package built with colcon into a temporary install space."""
+    colcon = shutil.which('colcon') or str(Path(sys.executable).with_name('colcon'))
+    root = tmp_path_factory.mktemp('ws')
+    result = subprocess.run([colcon, 'build', '--base-paths', str(REPO), '--build-base',
+                             str(root / 'build'), '--install-base', str(root / 'install'),
+                             '--event-handlers', 'console_direct-'], cwd=root,
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return root
+
+
+def ros_shell(workspace, command: str, domain: int) -> subprocess.Popen:
+    from ros_harness import ROS_ENV
+    env = {**os.environ, **ROS_ENV, 'ROS_DOMAIN_ID': str(domain),
+           'ROS_LOG_DIR': str(workspace / 'log'),
+           # `ros2` runs on the first python3 of PATH: the test's own (with ROS's PyPI needs)
+           'PATH': f'{Path(sys.executable).parent}{os.pathsep}{os.environ["PATH"]}'}
+    script = f'source {workspace}/install/setup.bash && exec {command}'
+    return subprocess.Popen(['bash', '-c', script], cwd=workspace, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def test_colcon_installs_executables_config_and_launch_files(workspace):
+    install = workspace / 'install' / 'robot_control'
+    for executable in ('sim_bridge', 'recorder', 'joint_pd_controller', 'joint_pid_controller',
+                       'state_feedback_controller', 'player', 'robot-control'):
+        assert (install / 'lib' / 'robot_control' / executable).exists(), executable
+    share = install / 'share' / 'robot_control'
+    assert (share / 'config' / 'pid_step.yaml').exists()
+    assert (share / 'launch' / 'sim.launch.py').exists()
+    assert (share / 'package.xml').exists()
+
+
+def test_ros2_launch_runs_a_scenario_and_records_it(workspace):
+    from ros_harness import next_domain
+
+    from robot_control.bag import read_bag
+    bag = workspace / 'launch.mcap'
+    launch = ros_shell(workspace, f'ros2 launch robot_control sim.launch.py scenario:=pid_step '
+                       f'record:=true bag:={bag}', next_domain())
+    time.sleep(10.0)
+    os.killpg(launch.pid, signal.SIGINT)
+    output, _ = launch.communicate(timeout=30)
+    assert 'controlling single_link' in output, output[-3000:]
+    assert 'process has died' not in output, output[-3000:]
+    contents = read_bag(bag)
+    assert not contents.truncated, contents.problem
+    states = contents.topic('/joint_states')
+    assert len(states) > 500
+    assert states[0].log_time_ns == 0  # recorded from the first step on
+    assert len(contents.topic('/motor_voltage')) >= len(states) - 1
