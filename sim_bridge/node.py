@@ -35,6 +35,7 @@ from sim_bridge.plant import Plant
 from sim_bridge.supervisor import Supervisor
 
 COMMAND_QOS = STREAM  # volatile: never act on a command left over from before we started
+REOFFER_AFTER = 0.5  # s of wall time without an answer before the measurement is re-sent
 
 
 class SimBridgeNode(Node):
@@ -52,7 +53,7 @@ class SimBridgeNode(Node):
         self.waiting = False
         self.answered = False  # a command arrived for the measurement last published
         robot = self.plant.description
-        self.joint_pub = self.create_publisher(JointState, 'joint_states', LATEST)
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', STREAM)
         self.wrench_pub = (self.create_publisher(WrenchStamped, 'wrench', STREAM)
                            if robot.has_ft_sensor else None)
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM)
@@ -144,16 +145,22 @@ class SimBridgeNode(Node):
                 sample.time, self.plant.description.ft_frame, sample.wrench)))
         self.applied_pub.publish(fill(Float64MultiArray(), msgs.float64_array(
             sample.voltage, self.plant.description.motor_joint_names)))
-        self.joint_pub.publish(fill(JointState(), msgs.joint_state(sample)))
+        self._last_joint_state = fill(JointState(), msgs.joint_state(sample))
+        self.joint_pub.publish(self._last_joint_state)
         self.waiting = True
         self.answered = False
         self.supervisor.published(time.monotonic())
 
     def _lockstep_watch(self) -> None:
-        """Say once when the controller is missing (sim paused, nothing stepped)."""
+        """Say once when the controller is missing; re-offer the pending measurement."""
         with self.lock:
-            self.supervisor.check_waiting(time.monotonic(), self.plant.time, self.waiting
-                                          and not self.paused, self.get_logger())
+            waiting = self.waiting and not self.paused and not self.answered
+            self.supervisor.check_waiting(time.monotonic(), self.plant.time, waiting,
+                                          self.get_logger())
+            if waiting and self.supervisor.waited(time.monotonic()) > REOFFER_AFTER:
+                # a controller that joined late never saw it; one that did ignores a repeat
+                self.joint_pub.publish(self._last_joint_state)
+                self.supervisor.published(time.monotonic())
 
     def _realtime_loop(self) -> None:
         next_tick = time.monotonic()

@@ -22,6 +22,7 @@ class Supervisor:
     overruns: int = 0
     worst_lateness: float = 0.0
     _waiting_since: float | None = None
+    _first_wait: float | None = None
     _said_waiting: bool = False
 
     def fresh(self, now: float, logger: Any) -> None:
@@ -31,6 +32,7 @@ class Supervisor:
         self.stale = False
         self.last_command = now
         self._said_waiting = False
+        self._first_wait = None
 
     def expired(self, now: float, logger: Any) -> bool:
         """True (and stale, said once) when the last command is older than the timeout."""
@@ -64,12 +66,18 @@ class Supervisor:
     def published(self, now: float) -> None:
         """A measurement went out; in lockstep we now wait for its answer."""
         self._waiting_since = now
+        if self._first_wait is None:
+            self._first_wait = now
+
+    def waited(self, now: float) -> float:
+        """Wall seconds since the last measurement went out."""
+        return 0.0 if self._waiting_since is None else now - self._waiting_since
 
     def check_waiting(self, now: float, sim_time: float, waiting: bool, logger: Any) -> None:
         """Say once that the simulation is paused for want of a command."""
         if not waiting or self._waiting_since is None:
             return
-        if now - self._waiting_since > max(self.timeout, 1.0) and not self._said_waiting:
+        if now - self._first_wait > max(self.timeout, 1.0) and not self._said_waiting:
             logger.warn(f'lockstep: waiting for a command on motor_voltage (sim paused at '
                         f't={sim_time:.3f} s)')
             self._said_waiting = True

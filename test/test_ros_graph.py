@@ -21,7 +21,7 @@ if HAVE_RCLPY:
     from std_srvs.srv import SetBool, Trigger
 
     KEEP_ALL = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                          durability=DurabilityPolicy.VOLATILE)
     STREAM = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -62,15 +62,15 @@ def test_lockstep_over_ros_reproduces_the_embedded_runner(ros_graph):
     ros_graph.spin_until(lambda: states.last_stamp() >= 2.0, 30.0, '2 s of sim time')
     embedded = run(load_scenario(CONFIG / config), 2.0)
     by_time = {round(t * 1e9): p for t, p in zip(embedded.time, embedded.position)}
-    compared = 0
+    compared = set()
     worst = 0.0
-    for message in states.messages:
+    for message in states.messages:  # a re-offered measurement repeats; compare each once
         key = message.header.stamp.sec * 1_000_000_000 + message.header.stamp.nanosec
         if key in by_time:
             worst = max(worst, float(np.max(np.abs(np.asarray(message.position)
                                                    - by_time[key]))))
-            compared += 1
-    assert compared == len(embedded.time)  # every tick of 2 s, none missing
+            compared.add(key)
+    assert len(compared) == len(embedded.time)  # every tick of 2 s, none missing
     assert worst <= 1e-12
 
 
@@ -198,3 +198,44 @@ def test_pause_step_reset_and_estop_services(ros_graph):
                          states.last_stamp() > 5, 10, 'volts again')
     assert ros_graph.call(Trigger, '/sim_bridge/reset', Trigger.Request()).success
     ros_graph.spin_until(lambda: states.last_stamp() < 0.05, 5, 'time back near 0')
+
+
+def test_player_feeds_the_golden_bag_into_a_live_controller(ros_graph):
+    from conftest import DATA
+    ros_graph.start('robot_control.nodes.joint_pd_controller', *params('single_link_step.yaml'))
+    player = ros_graph.start('robot_control.nodes.player',
+                             args=(str(DATA / 'golden_single_link_pd.mcap'), '--params',
+                                   str(CONFIG / 'single_link_step.yaml')))
+    assert player.wait(120) == 0, ros_graph.log('player')
+    assert 'played 500 ticks: /motor_voltage largest difference 0 V' in ros_graph.log('player')
+
+
+@pytest.mark.parametrize('stop', ['kill -9', 'SIGINT'])
+def test_recorder_leaves_a_readable_bag(ros_graph, tmp_path, stop):
+    from pathlib import Path
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from robot_control.bag import read_bag
+    bag = tmp_path / 'recording.mcap'
+    recorder = ros_graph.start('robot_control.nodes.recorder', '-p', f'output:={bag}',
+                               '-p', 'chunk_size:=4096', '-p', 'use_sim_time:=true')
+    ros_graph.wait_for_node('recorder')
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'))
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
+    ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
+    ros_graph.spin_until(lambda: states.last_stamp() > 1.0, 30, '1 s of sim time')
+    ros_graph.stop(recorder, signal.SIGKILL if stop == 'kill -9' else signal.SIGINT)
+    ours = read_bag(bag)
+    assert not ours.truncated  # a valid footer after every chunk
+    recorded = ours.topic('/joint_states')
+    stamps = [m.log_time_ns for m in recorded]
+    assert stamps == sorted(stamps) and len(stamps) > 500
+    assert np.all(np.diff(stamps) == 1_000_000)  # contiguous: nothing lost in the middle
+    sent = [s for s in states.messages if s.header.stamp.sec < 1]
+    if stop == 'kill -9':  # at most the chunk being filled (4 KiB: ~20 ticks of 4 topics)
+        assert len(recorded) >= len(sent) - 60
+    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts['/joint_states'] == len(recorded)

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 from typing import Any, Callable, Mapping
 
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -17,12 +19,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from robot_control.errors import RobotControlError
 from robot_control.params import ParamSpec, ParamTable
 
-# Lockstep-safe: reliable, the latest sample only, kept for late joiners (a restarted
-# controller gets the measurement the simulator is waiting on).
+# Latched: the robot description, kept for late joiners.
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                     reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+# Measurements and commands: reliable, volatile (nothing stale is ever acted on), with room
+# for a slow reader such as the recorder. A late controller gets the measurement the
+# simulator waits on from its periodic re-publication.
+STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE)
 
@@ -127,25 +131,35 @@ def _message_class(field_type: str) -> type:
 
 
 def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """The Jazzy main idiom: init, spin, destroy on Ctrl-C or shutdown, try_shutdown."""
-    rclpy.init(args=args)
+    """The Jazzy main idiom, with signals turned into a flag.
+
+    SIGINT and SIGTERM (``ros2 launch`` and the terminal may each send one) only ask the spin
+    loop to stop, so no exception ever lands inside a callback (the recorder may be writing
+    its bag); then the node closes, is destroyed and rclpy is shut down.
+    """
+    stop = threading.Event()
+
+    def ask_to_stop(signum, frame) -> None:
+        stop.set()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, ask_to_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while not stop.is_set() and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
     except RobotControlError as error:
         print(f'error: {error}', file=sys.stderr)
         return 2
     finally:
-        # a second Ctrl-C (ros2 launch sends one, the terminal another) must not cut the
-        # clean-up short: the recorder closes its bag here
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             close = getattr(node, 'close', None)
             if close is not None:
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0

@@ -45,11 +45,11 @@ class ControllerNode(Node):
         self.torque_per_amp = np.zeros(0)
         self.add_on_set_parameters_callback(validating(self._check))
         self.add_post_set_parameters_callback(self._apply)
-        self.voltage_pub = self.create_publisher(Float64MultiArray, 'motor_voltage', LATEST)
+        self.voltage_pub = self.create_publisher(Float64MultiArray, 'motor_voltage', STREAM)
         self.state_pub = self.create_publisher(Float64MultiArray, '~/state', STREAM)
         self.desired_pub = self.create_publisher(JointTrajectory, '~/desired', STREAM)
         self.create_subscription(String, '/robot_description', self._on_description, LATEST)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_states, LATEST)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_states, STREAM)
         self.create_subscription(WrenchStamped, 'wrench', self._on_wrench, STREAM)
         self.create_subscription(JointTrajectory, '~/reference', self._on_reference, STREAM)
         self.get_logger().info('waiting for /robot_description from sim_bridge')
@@ -112,6 +112,8 @@ class ControllerNode(Node):
             return
         measurement = msgs.measurement_from_joint_state(
             message, self.wrench, self.torque_per_amp, np.zeros(len(self.torque_per_amp)))
+        if measurement.time == self.last_stamp:
+            return  # sim_bridge re-offered a measurement already answered
         dt = self.period
         if self.last_stamp is not None and measurement.time > self.last_stamp:
             gap = measurement.time - self.last_stamp

@@ -67,10 +67,15 @@ class RecorderNode(Node):
         stamped = 'header' in cls.get_fields_and_field_types()
         self.bag.add_topic(topic, msgtype)
 
+        last = {'time': None}
+
         def write(raw: bytes) -> None:
             if stamped:
                 stamp = deserialize_message(raw, cls).header.stamp
                 log_time = stamp.sec * 1_000_000_000 + stamp.nanosec
+                if log_time == last['time']:
+                    return  # sim_bridge re-offered a measurement nobody answered yet
+                last['time'] = log_time
             else:
                 log_time = self.get_clock().now().nanoseconds
             self.bag.write_raw(topic, raw, log_time)

@@ -1,0 +1,125 @@
+"""``ros2 run robot_control player BAG --params FILE``: a bag into a live controller, in lockstep.
+
+Deterministic replay over ROS: it publishes /robot_description (from FILE's sim_bridge
+section) and waits, paused, until the controller is subscribed and publishing; then, tick by
+tick, publishes the recorded /joint_states (and /wrench) and waits for the controller's
+motor_voltage answer before the next one. The answers are compared with the recorded
+commands; the largest difference is printed and the exit status is 1 beyond --tolerance.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from robot_control import messages as msgs
+from robot_control.bag import read_bag
+from robot_control.model import description_to_json
+from robot_control.nodes.common import LATEST, STREAM
+from robot_control.replay import robot_description, sim_parameters
+from robot_control.scenario import load_scenario
+
+
+class PlayerNode(Node):
+    """Publishes recorded measurements one at a time and collects the answers."""
+
+    def __init__(self, scenario_path: str) -> None:
+        super().__init__('player')
+        scenario = load_scenario(scenario_path)
+        self.robot = robot_description(scenario)
+        period = sim_parameters(scenario)['control_period']
+        self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
+        self.description_pub.publish(String(data=description_to_json(self.robot, period)))
+        self.state_pub = self.create_publisher(JointState, 'joint_states', STREAM)
+        self.wrench_pub = self.create_publisher(WrenchStamped, 'wrench', STREAM)
+        self.answers: list[np.ndarray] = []
+        self.create_subscription(Float64MultiArray, 'motor_voltage',
+                                 lambda m: self.answers.append(np.asarray(m.data)), STREAM)
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        """Spin until ``predicate()`` or the timeout."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            rclpy.spin_once(self, timeout_sec=0.01)
+            if predicate():
+                return True
+        return False
+
+
+def play(node: PlayerNode, bag_path: str, timeout: float) -> tuple[int, float]:
+    """(ticks answered, largest |answer - recorded|)."""
+    contents = read_bag(bag_path)
+    states = contents.topic(msgs.TOPIC_JOINT_STATES)
+    recorded = {m.log_time_ns: np.asarray(m.message.data)
+                for m in contents.topic(msgs.TOPIC_MOTOR_VOLTAGE)}
+    wrenches = {m.log_time_ns: m.message for m in contents.topic(msgs.TOPIC_WRENCH)}
+    ready = node.spin_until(lambda: node.state_pub.get_subscription_count() > 0 and
+                            node.count_publishers('motor_voltage') > 0, timeout)
+    if not ready:
+        raise RuntimeError('no controller subscribed to joint_states and publishing '
+                           'motor_voltage')
+    time.sleep(0.5)  # let the controller take /robot_description
+    worst, answered = 0.0, 0
+    for state in states:
+        wrench = wrenches.get(state.log_time_ns)
+        if wrench is not None:
+            node.wrench_pub.publish(_copy(wrench, WrenchStamped()))
+        expected = len(node.answers) + 1
+        node.state_pub.publish(_copy(state.message, JointState()))
+        if not node.spin_until(lambda: len(node.answers) >= expected, timeout):
+            raise RuntimeError(f'no answer to the joint_states of t={state.log_time_ns * 1e-9}')
+        if state.log_time_ns in recorded:
+            worst = max(worst, float(np.max(np.abs(node.answers[-1]
+                                                   - recorded[state.log_time_ns]))))
+            answered += 1
+    return answered, worst
+
+
+def _copy(source, target):
+    """A decoded bag message into an rclpy message (same field names)."""
+    for name in target.get_fields_and_field_types():
+        value = getattr(source, name)
+        current = getattr(target, name)
+        if hasattr(current, 'get_fields_and_field_types'):
+            _copy(value, current)
+        else:
+            setattr(target, name, list(value) if isinstance(value, (list, tuple, np.ndarray))
+                    else value)
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Play, compare, exit 0 within tolerance."""
+    argv = rclpy.utilities.remove_ros_args(sys.argv if argv is None else argv)[1:]
+    parser = argparse.ArgumentParser(prog='player')
+    parser.add_argument('bag')
+    parser.add_argument('--params', required=True, help='scenario parameter file')
+    parser.add_argument('--tolerance', type=float, default=1e-9)
+    parser.add_argument('--timeout', type=float, default=15.0)
+    args = parser.parse_args(argv)
+    rclpy.init()
+    node = PlayerNode(args.params)
+    try:
+        answered, worst = play(node, args.bag, args.timeout)
+    except RuntimeError as error:
+        print(f'player: {error}', file=sys.stderr)
+        return 2
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    verdict = 'within' if worst <= args.tolerance else 'BEYOND'
+    print(f'played {answered} ticks: /motor_voltage largest difference {worst:.3g} V '
+          f'({verdict} tolerance {args.tolerance:g})')
+    return 0 if worst <= args.tolerance else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
