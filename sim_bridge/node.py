@@ -141,15 +141,16 @@ class SimBridgeNode(Node):
         stamp = msgs.stamp(sample.time)
         self.clock_pub.publish(fill(Clock(), {'clock': stamp}))
         if self.wrench_pub is not None and sample.wrench is not None:
+            # before joint_states: a force controller answers joint_states with this wrench
             self.wrench_pub.publish(fill(WrenchStamped(), msgs.wrench_stamped(
                 sample.time, self.plant.description.ft_frame, sample.wrench)))
-        self.applied_pub.publish(fill(Float64MultiArray(), msgs.float64_array(
-            sample.voltage, self.plant.description.motor_joint_names)))
         self._last_joint_state = fill(JointState(), msgs.joint_state(sample))
-        self.joint_pub.publish(self._last_joint_state)
         self.waiting = True
         self.answered = False
         self.supervisor.published(time.monotonic())
+        self.joint_pub.publish(self._last_joint_state)
+        self.applied_pub.publish(fill(Float64MultiArray(), msgs.float64_array(
+            sample.voltage, self.plant.description.motor_joint_names)))
 
     def _lockstep_watch(self) -> None:
         """Say once when the controller is missing; re-offer the pending measurement."""

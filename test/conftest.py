@@ -12,6 +12,11 @@ CONFIG = REPO / 'config'
 DATA = Path(__file__).resolve().parent / 'data'
 
 HAVE_RCLPY = importlib.util.find_spec('rclpy') is not None
+if HAVE_RCLPY:  # any rclpy this test process starts stays on loopback (see ros_harness)
+    import os
+
+    from ros_harness import ROS_ENV
+    os.environ.update(ROS_ENV)
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -10,7 +10,7 @@ from typing import Any, Callable, Mapping
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -135,7 +135,8 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
 
     SIGINT and SIGTERM (``ros2 launch`` and the terminal may each send one) only ask the spin
     loop to stop, so no exception ever lands inside a callback (the recorder may be writing
-    its bag); then the node closes, is destroyed and rclpy is shut down.
+    its bag); then the node closes, is destroyed and rclpy is shut down. One executor for the
+    node's whole life: ``rclpy.spin_once(node)`` would add and remove the node on every call.
     """
     stop = threading.Event()
 
@@ -144,10 +145,12 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, ask_to_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
+    executor = SingleThreadedExecutor()
     try:
         node = factory()
+        executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
     except ExternalShutdownException:
         pass
     except RobotControlError as error:
@@ -159,6 +162,7 @@ def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int
             if close is not None:
                 close()
             node.destroy_node()
+        executor.shutdown()
         rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
