@@ -17,8 +17,18 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from robot_control.errors import BagError
+from robot_control.params import ParamSpec, table
 
 DEFAULT_CHUNK_SIZE = 16 * 1024
+
+# The recorder node's parameters (declared here so they are known without ROS).
+RECORDER_PARAMETERS = table([
+    ParamSpec('output', 'out/recording.mcap', '', 'bag file to write', runtime=False),
+    ParamSpec('topics', ['/joint_states', '/motor_voltage', '/wrench'], '', 'topics to record '
+              '(those with a publisher are subscribed as they appear)', runtime=False),
+    ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'bytes', 'MCAP chunk size: what a crash can '
+              'lose at most', minimum=512, maximum=1 << 24, runtime=False),
+])
 
 
 def message_definition(msgtype: str) -> str:

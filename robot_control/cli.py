@@ -51,6 +51,12 @@ def _replay(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def _params(args: argparse.Namespace) -> int:
+    from robot_control.docs import all_parameter_tables
+    print(all_parameter_tables())
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='robot-control', description=__doc__.splitlines()[0])
@@ -63,6 +69,8 @@ def parser() -> argparse.ArgumentParser:
     run_p.set_defaults(func=_run)
     robots_p = sub.add_parser('robots', help='list the robots')
     robots_p.set_defaults(func=_robots)
+    params_p = sub.add_parser('params', help='every node parameter (markdown, as in README)')
+    params_p.set_defaults(func=_params)
     replay_p = sub.add_parser('replay', help='feed a bag through a controller, no simulator, '
                               'and compare its commands with the recorded ones')
     replay_p.add_argument('bag', help='MCAP bag (robot-control run --record, or ros2 bag)')

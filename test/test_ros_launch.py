@@ -71,3 +71,24 @@ def test_ros2_launch_runs_a_scenario_and_records_it(workspace):
     assert len(states) > 500
     assert states[0].log_time_ns == 0  # recorded from the first step on
     assert len(contents.topic('/motor_voltage')) >= len(states) - 1
+
+
+def test_ros2_bag_info_and_play_accept_the_embedded_bag(workspace, tmp_path):
+    """The embedded runner's bag is a ROS 2 bag: ros2 bag info lists it, play publishes it."""
+    from ros_harness import next_domain
+
+    from robot_control.runner import run
+    from robot_control.scenario import load_scenario
+    bag = tmp_path / 'embedded.mcap'
+    run(load_scenario(REPO / 'config' / 'two_link_wall.yaml'), 0.2, record=bag)
+    info = ros_shell(workspace, f'ros2 bag info {bag}', next_domain())
+    output, _ = info.communicate(timeout=60)
+    assert info.returncode == 0, output
+    assert 'Messages:          800' in output or 'Messages: 800' in output.replace('  ', ' '), \
+        output
+    for line in ('/joint_states | Type: sensor_msgs/msg/JointState | Count: 200',
+                 '/wrench | Type: geometry_msgs/msg/WrenchStamped | Count: 200'):
+        assert line in ' '.join(output.split()).replace(' |', ' |'), output
+    play = ros_shell(workspace, f'ros2 bag play {bag}', next_domain())
+    output, _ = play.communicate(timeout=60)
+    assert play.returncode == 0, output

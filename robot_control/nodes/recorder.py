@@ -17,21 +17,13 @@ from rclpy.serialization import deserialize_message
 from rosidl_runtime_py.utilities import get_message
 
 from robot_control import messages as msgs
-from robot_control.bag import DEFAULT_CHUNK_SIZE, RawBagWriter
+from robot_control.bag import RECORDER_PARAMETERS, RawBagWriter
 from robot_control.nodes.common import STREAM, declare_table, spin_node
-from robot_control.params import ParamSpec, table
 
 KNOWN_TYPES = {msgs.TOPIC_JOINT_STATES: msgs.JOINT_STATE,
                msgs.TOPIC_MOTOR_VOLTAGE: msgs.FLOAT64_ARRAY,
                msgs.TOPIC_WRENCH: msgs.WRENCH_STAMPED}
 
-RECORDER_PARAMETERS = table([
-    ParamSpec('output', 'out/recording.mcap', '', 'bag file to write', runtime=False),
-    ParamSpec('topics', ['/joint_states', '/motor_voltage', '/wrench'], '', 'topics to record '
-              '(those with a publisher are subscribed as they appear)', runtime=False),
-    ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'bytes', 'MCAP chunk size: what a crash can '
-              'lose at most', minimum=512, maximum=1 << 24, runtime=False),
-])
 
 
 class RecorderNode(Node):
