@@ -107,40 +107,58 @@ def _checkpoint(writer: Any, file: _CheckpointFile) -> None:
     file.commit(buffer.getvalue())
 
 
-class _Checkpointed:
-    """Mixin: call ``_after_write`` after each message to checkpoint on finished chunks."""
+class _CheckpointedWriter:
+    """What both writers share: the checkpointed file, the sequence, closing."""
 
-    _mcap: Any
-    _file: _CheckpointFile
-    _chunks = 0
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = _CheckpointFile(self.path)
+        self._sequence = 0
+        self._chunks = 0
+        self.closed = False
+
+    def _started(self, mcap_writer: Any) -> None:
+        """Remember the mcap Writer and commit an empty but valid bag."""
+        self._mcap = mcap_writer
+        _checkpoint(self._mcap, self._file)
+
+    def _next_sequence(self) -> int:
+        self._sequence += 1
+        return self._sequence
 
     def _after_write(self) -> None:
+        """Checkpoint when the writer has just finished a chunk."""
         chunks = len(getattr(self._mcap, '_Writer__chunk_indices'))
         if chunks != self._chunks:
             self._chunks = chunks
             _checkpoint(self._mcap, self._file)
 
-    def _finish(self) -> None:
-        self._mcap.finish()
-        self._file.commit()
-        self._file.close()
+    def close(self) -> None:
+        """Write the summary and close the file (idempotent)."""
+        if not self.closed:
+            self._mcap.finish()
+            self._file.commit()
+            self._file.close()
+            self.closed = True
+
+    def __enter__(self) -> '_CheckpointedWriter':
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
-class BagWriter(_Checkpointed):
+class BagWriter(_CheckpointedWriter):
     """Write ROS 2 messages given as dicts (see ``robot_control.messages``)."""
 
     def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
         from mcap_ros2.writer import Writer
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = _CheckpointFile(self.path)
+        super().__init__(path)
         self._writer = Writer(self._file, chunk_size=chunk_size)
-        self._mcap = self._writer._writer
-        _checkpoint(self._mcap, self._file)  # a valid (empty) bag from the start
+        self._started(self._writer._writer)
         self._schemas: dict[str, Any] = {}
         self._topics: dict[str, str] = {}
-        self._sequence = 0
-        self.closed = False
 
     def add_topic(self, topic: str, msgtype: str) -> None:
         """Declare ``topic`` with its message type (once)."""
@@ -152,41 +170,23 @@ class BagWriter(_Checkpointed):
     def write(self, topic: str, message: dict[str, Any], log_time_ns: int) -> None:
         """Append one message stamped with sim time (log and publish time alike)."""
         schema = self._schemas[self._topics[topic]]
-        self._sequence += 1
         self._writer.write_message(topic, schema, message, log_time=log_time_ns,
-                                   publish_time=log_time_ns, sequence=self._sequence)
+                                   publish_time=log_time_ns, sequence=self._next_sequence())
         self._after_write()
 
-    def close(self) -> None:
-        """Write the summary and close the file (idempotent)."""
-        if not self.closed:
-            self._finish()
-            self.closed = True
 
-    def __enter__(self) -> 'BagWriter':
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-class RawBagWriter(_Checkpointed):
+class RawBagWriter(_CheckpointedWriter):
     """Write messages that are already CDR-serialized (from rclpy raw subscriptions)."""
 
     def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
         from mcap.writer import CompressionType, Writer
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = _CheckpointFile(self.path)
+        super().__init__(path)
         self._writer = Writer(self._file, chunk_size=chunk_size,
                               compression=CompressionType.ZSTD)
         self._writer.start(profile='ros2', library='robot_control')
-        self._mcap = self._writer
-        _checkpoint(self._mcap, self._file)
+        self._started(self._writer)
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
-        self._sequence = 0
-        self.closed = False
 
     def add_topic(self, topic: str, msgtype: str) -> None:
         """Declare ``topic`` (once) with its Jazzy schema."""
@@ -199,16 +199,9 @@ class RawBagWriter(_Checkpointed):
 
     def write_raw(self, topic: str, data: bytes, log_time_ns: int) -> None:
         """Append one serialized message."""
-        self._sequence += 1
         self._writer.add_message(self._channels[topic], log_time=log_time_ns, data=data,
-                                 publish_time=log_time_ns, sequence=self._sequence)
+                                 publish_time=log_time_ns, sequence=self._next_sequence())
         self._after_write()
-
-    def close(self) -> None:
-        """Summary, footer, close (idempotent)."""
-        if not self.closed:
-            self._finish()
-            self.closed = True
 
 
 @dataclass(frozen=True)

@@ -12,13 +12,8 @@ def parameter_table(params: ParamTable, skip_prefix: str | None = None) -> str:
     for spec in params:
         if skip_prefix and spec.name.startswith(skip_prefix):
             continue
-        text = spec.description
-        if spec.choices:
-            text += f' (one of {", ".join(spec.choices)})'
-        elif spec.minimum is not None or spec.maximum is not None:
-            low = '-inf' if spec.minimum is None else f'{spec.minimum:g}'
-            high = 'inf' if spec.maximum is None else f'{spec.maximum:g}'
-            text += f', range [{low}, {high}]'
+        limits = spec.limits()
+        text = f'{spec.description} ({limits})' if limits else spec.description
         rows.append(f'| `{spec.name}` | `{spec.default}` | {spec.unit} | '
                     f'{"yes" if spec.runtime else "no"} | {text} |')
     return '\n'.join(rows)

@@ -43,18 +43,23 @@ class ParamSpec:
             return float
         return type(self.default)
 
+    def limits(self) -> str:
+        """'one of a, b' or 'range [low, high]' ('' when unconstrained)."""
+        if self.choices:
+            return f'one of {", ".join(self.choices)}'
+        if self.minimum is None and self.maximum is None:
+            return ''
+        low = '-inf' if self.minimum is None else f'{self.minimum:g}'
+        high = 'inf' if self.maximum is None else f'{self.maximum:g}'
+        return f'range [{low}, {high}]'
+
     def describe(self) -> str:
-        """One line for descriptors and the README: description, unit and range."""
+        """One line for descriptors: description, unit and limits."""
         text = self.description
         if self.unit:
             text += f' [{self.unit}]'
-        if self.choices:
-            text += f' one of {", ".join(self.choices)}'
-        elif self.minimum is not None or self.maximum is not None:
-            low = '-inf' if self.minimum is None else f'{self.minimum:g}'
-            high = 'inf' if self.maximum is None else f'{self.maximum:g}'
-            text += f' range [{low}, {high}]'
-        return text
+        limits = self.limits()
+        return f'{text} {limits}' if limits else text
 
     def validate(self, value: Value, n_joints: int | None = None) -> Value:
         """Return the normalised value, or raise GainError naming this parameter and the rule."""
