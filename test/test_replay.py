@@ -6,7 +6,14 @@ The golden bag ``test/data/golden_single_link_pd.mcap`` was made, from the repos
         --record test/data/golden_single_link_pd.mcap
 
 (the embedded runner is deterministic: the same command writes the same bytes). Rerun it when
-the bag format or the single-link scenario changes on purpose.
+the bag format or the single-link scenario changes on purpose. One golden bag per independent
+joint scenario (notes 3-4) was made the same way, 0.3 s each:
+
+    for s in pid_step pid_disturbance pid_ramp pid_windup flexible_motor_pd \
+             flexible_load_pd flexible_state_feedback; do
+        .venv/bin/robot-control run config/$s.yaml --duration 0.3 \
+            --record test/data/golden_$s.mcap
+    done
 """
 
 from pathlib import Path
@@ -197,3 +204,14 @@ def test_two_link_wall_recorded_then_replayed(tmp_path, monkeypatch):
     assert np.allclose([m.current for m in replayed], log.current, rtol=1e-12, atol=0.0)
     assert np.abs(np.array([m.time for m in replayed]) - log.time).max() < 1e-12
     assert np.abs(np.array(log.wrench)).max() > 0.1  # the tool does touch the wall
+
+
+SCENARIO_GOLDENS = ['pid_step', 'pid_disturbance', 'pid_ramp', 'pid_windup',
+                    'flexible_motor_pd', 'flexible_load_pd', 'flexible_state_feedback']
+
+
+@pytest.mark.parametrize('name', SCENARIO_GOLDENS)
+def test_every_scenario_golden_bag_replays_through_its_controller(name):
+    report = replay(DATA / f'golden_{name}.mcap', CONFIG / f'{name}.yaml', tolerance=1e-12)
+    assert report.ticks == 300
+    assert report.ok, report.lines()

@@ -239,3 +239,36 @@ def test_recorder_leaves_a_readable_bag(ros_graph, tmp_path, stop):
     with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts['/joint_states'] == len(recorded)
+
+
+def test_controller_follows_a_joint_trajectory_on_its_reference_topic(ros_graph):
+    from trajectory_msgs.msg import JointTrajectory
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'))
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
+    desired = Collector(ros_graph, JointTrajectory, '/joint_pid_controller/desired', KEEP_ALL)
+    ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
+    publisher = ros_graph.node.create_publisher(JointTrajectory,
+                                                '/joint_pid_controller/reference', STREAM)
+    ros_graph.spin_until(lambda: publisher.get_subscription_count() > 0 and
+                         states.last_stamp() > 0.2, 20, 'the loop to run')
+    start = states.last_stamp() + 0.3
+    sec, nanosec = int(start), int(round((start - int(start)) * 1e9))
+    publisher.publish(_trajectory(sec, nanosec))
+    ros_graph.spin_until(lambda: states.last_stamp() > start + 0.6, 20, 'the trajectory')
+    for message in desired.messages:
+        t = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+        tau = (t - start) / 0.5
+        if 0.0 <= tau <= 1.0:  # cubic with zero end velocities (notes section 4)
+            expected = 0.2 + 0.3 * (3 * tau**2 - 2 * tau**3)
+            assert message.points[0].positions[0] == pytest.approx(expected, abs=1e-9)
+    assert desired.messages[-1].points[0].positions[0] == pytest.approx(0.5)
+
+
+def _trajectory(sec: int, nanosec: int):
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    message = JointTrajectory(joint_names=['joint1'], points=[
+        JointTrajectoryPoint(positions=[0.2], time_from_start=Duration(sec=0)),
+        JointTrajectoryPoint(positions=[0.5], time_from_start=Duration(nanosec=500_000_000))])
+    message.header.stamp.sec, message.header.stamp.nanosec = sec, nanosec
+    return message

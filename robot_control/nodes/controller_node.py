@@ -89,11 +89,14 @@ class ControllerNode(Node):
         self.wrench = message
 
     def _on_reference(self, message: JointTrajectory) -> None:
+        """Follow a trajectory: cubic segments through its points (velocities if given)."""
         if self.controller is None:
             return
         robot = self.controller.robot
         order = [list(message.joint_names).index(n) for n in robot.joint_names]
         start = msgs.seconds(message.header.stamp)
+        if start == 0.0:  # ROS convention: an unstamped trajectory starts now (sim time)
+            start = self.last_stamp or 0.0
         times = [start + msgs.seconds(p.time_from_start) for p in message.points]
         positions = [[p.positions[i] for i in order] for p in message.points]
         velocities = [[p.velocities[i] for i in order] if p.velocities else
