@@ -807,3 +807,42 @@ class DiscreteObserver:
         y_ = np.atleast_1d(np.asarray(y, dtype=float))
         self.x_hat = self.A_d @ self.x_hat + self.B_d @ u_ + self.L_d @ (y_ - self.C @ self.x_hat)
         return self.x_hat.copy()
+
+
+def sampled_pid_loop(A: ArrayLike, B: ArrayLike, position_row: int, k_p: float, k_d: float,
+                     k_i: float, dt: float, cutoff_hz: float = 0.0) -> np.ndarray:
+    """Phi of the digital PID loop x_k+1 = Phi x_k around the plant (A, B), as it really runs.
+
+    State: the plant's x, then I (forward-Euler integral of k_i e), y_prev (the last measured
+    position) and D_prev (the filtered derivative). The plant is held (ZOH) over dt; the
+    derivative of the measurement y = x[position_row] is the count difference (y - y_prev)/dt,
+    low-passed with cutoff_hz (0 = none); u = -k_p y + I + k_d D. For k_i = 0 the integrator,
+    a constant outside the loop, is left out.
+    """
+    A_d, B_d = zoh_discretize(A, B, dt)
+    n = A_d.shape[0]
+    alpha = 1.0 - math.exp(-2 * math.pi * cutoff_hz * dt) if cutoff_hz > 0 else 1.0
+    size = n + 3
+    position = np.zeros(size)
+    position[position_row] = 1.0
+    derivative = -alpha / dt * position
+    derivative[n + 1] = alpha / dt
+    derivative[n + 2] = 1.0 - alpha
+    law = -k_p * position + k_d * derivative
+    law[n] += 1.0
+    phi = np.zeros((size, size))
+    phi[:n, :n] = A_d
+    phi[:n, :] += B_d[:, :1] @ law[None, :]
+    phi[n, :] = -dt * k_i * position
+    phi[n, n] += 1.0
+    phi[n + 1, position_row] = 1.0
+    phi[n + 2, :] = derivative
+    if k_i == 0.0:
+        keep = [i for i in range(size) if i != n]
+        phi = phi[np.ix_(keep, keep)]
+    return phi
+
+
+def spectral_radius(phi: ArrayLike) -> float:
+    """max |eig|: a discrete loop is stable iff this is below 1."""
+    return float(np.abs(np.linalg.eigvals(np.asarray(phi, dtype=float))).max())

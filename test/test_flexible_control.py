@@ -31,10 +31,18 @@ def pd(feedback, k_p, k_d=0.0, **extra):
 
 @pytest.mark.parametrize('k_p', [0.003, 0.03])
 def test_pd_on_the_motor_angle_is_accepted_and_stable(robot, k_p):
-    """Continuous theory: stable for every k_p, k_d > 0 (the check accepts even 1e3 x these);
-    the 1 kHz digital loop on the plant is checked at moderate gains (at 0.3 it drifts)."""
+    """Continuous theory: stable for every k_p, k_d > 0 (Routh passes even at 1e3 x these);
+    the 1 kHz digital loop is not, and the sampled check refuses the huge gains."""
+    from robot_control.joint_model import flexible_joint_model
+    flex = flexible_joint_model(robot)
     for scale in (1.0, 10.0, 1e3):
+        link_side = [(r * 100.0**2) for r in (k_p * scale, 1e-4 * scale)]
+        assert analysis.is_hurwitz(analysis.pd_on_motor_char(*flex.arguments, *link_side))
+    for scale in (1.0, 10.0):
         JointPID(robot, {'feedback': 'motor', 'k_p': [k_p * scale], 'k_d': [1e-4 * scale]})
+    with pytest.raises(GainError, match='pass Routh-Hurwitz .* sampled every 0.001 s is '
+                                        'unstable'):
+        JointPID(robot, {'feedback': 'motor', 'k_p': [k_p * 1e3], 'k_d': [1e-4 * 1e3]})
     log = run(pd('motor', k_p), 1.0)
     motor = log.arrays()['position'][:, 0]
     assert motor[-1] == pytest.approx(0.05, abs=2e-4)

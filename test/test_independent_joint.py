@@ -232,3 +232,18 @@ def test_gain_changes_are_bumpless():
     error = controller.last_state['error'][0]
     jump = output_with({'k_p': [0.004]}) - base
     assert jump == pytest.approx(0.001 * error / controller.torque_per_volt[0], rel=1e-9)
+
+
+def test_sampled_loop_tends_to_the_continuous_poles_as_dt_shrinks(nominal):
+    J, B = nominal
+    k_p, k_d, k_i = 0.003, 1e-4, 0.3
+    model = ReducedJointModel(J, B, R_GEAR, 0.02343 / 2.18)
+    continuous = analysis.closed_loop_poles(analysis.pid_char(J, B, k_p, k_d, k_i)).real.max()
+    gaps = []
+    for dt in (1e-3, 1e-4, 1e-5):
+        z = np.linalg.eigvals(JointPID.sampled_loop(model, k_p, k_d, k_i, dt, 0.0))
+        z = z[np.abs(z) > 1e-9]
+        dominant = np.max(np.log(z.astype(complex)).real / dt)
+        gaps.append(abs(dominant - continuous))
+    assert gaps[0] > gaps[1] > gaps[2]
+    assert gaps[2] < 0.01 * abs(continuous) + 1e-3

@@ -99,7 +99,7 @@ class JointPID(Controller):
             prefix = f'{self.robot.joint_names[j]}: ' if self.robot.n_joints > 1 else ''
             try:
                 if self._flexible is not None and not overridden:
-                    self._check_flexible(values['feedback'], k_p, k_d, k_i)
+                    self._check_flexible(values, k_p, k_d, k_i)
                 else:
                     analysis.check_pid_stable(model.inertia, model.damping, k_p, k_d, k_i)
                     self._check_sampled(model, k_p, k_d, k_i, values)
@@ -109,59 +109,52 @@ class JointPID(Controller):
     @staticmethod
     def sampled_loop(model: ReducedJointModel, k_p: float, k_d: float, k_i: float,
                      dt: float, cutoff: float) -> np.ndarray:
-        """The digital loop exactly as ``update`` runs it, as x_k+1 = Phi x_k.
-
-        x = (theta, omega, I, theta_prev, D_prev): ZOH plant of eq 16 over dt, velocity from
-        the count difference, optional derivative low-pass, forward-Euler integral.
-        """
+        """The digital loop on the eq-16 model exactly as ``update`` runs it (x_k+1 = Phi x_k)."""
         A = np.array([[0.0, 1.0], [0.0, -model.damping / model.inertia]])
         B = np.array([[0.0], [1.0 / model.inertia]])
-        A_d, B_d = analysis.zoh_discretize(A, B, dt)
-        alpha = 1.0 - np.exp(-2 * np.pi * cutoff * dt) if cutoff > 0 else 1.0
-        # D_k = (1 - alpha) D_prev - alpha (theta - theta_prev) / dt
-        derivative = np.array([-alpha / dt, 0.0, 0.0, alpha / dt, 1.0 - alpha])
-        torque = np.array([-k_p, 0.0, 1.0, 0.0, 0.0]) + k_d * derivative
-        phi = np.zeros((5, 5))
-        phi[:2, :2] = A_d
-        phi[:2, :] += B_d @ torque[None, :]
-        phi[2, 0], phi[2, 2] = -dt * k_i, 1.0
-        phi[3, 0] = 1.0
-        phi[4, :] = derivative
-        if k_i == 0.0:  # P/PD: the integrator is a constant, not part of the loop
-            keep = [0, 1, 3, 4]
-            phi = phi[np.ix_(keep, keep)]
-        return phi
+        return analysis.sampled_pid_loop(A, B, 0, k_p, k_d, k_i, dt, cutoff)
+
+    def _refuse_unstable_sampling(self, phi: np.ndarray, gains: str, continuous: str,
+                                  dt: float) -> None:
+        radius = analysis.spectral_radius(phi)
+        if radius >= 1.0:
+            raise GainError(f'{gains} pass Routh-Hurwitz ({continuous}) but the loop sampled '
+                            f'every {dt:g} s is unstable (largest |z|={radius:.6g})')
 
     def _check_sampled(self, model: ReducedJointModel, k_p: float, k_d: float, k_i: float,
                        values: Mapping[str, Any]) -> None:
         """Routh assumes continuous time; the loop runs at sample_time. Check |z| < 1 too."""
         dt = values['sample_time']
         phi = self.sampled_loop(model, k_p, k_d, k_i, dt, values['derivative_filter_cutoff'])
-        radius = float(np.abs(np.linalg.eigvals(phi)).max())
-        if radius >= 1.0:
-            bound = analysis.pid_stability_bound(model.inertia, model.damping, k_p, k_d)
-            raise GainError(f'k_p={k_p:g}, k_d={k_d:g}, k_i={k_i:g} pass Routh-Hurwitz '
-                            f'(k_p(B+k_d)/J={bound:g}) but the loop sampled every {dt:g} s is '
-                            f'unstable (largest |z|={radius:.6g})')
+        bound = analysis.pid_stability_bound(model.inertia, model.damping, k_p, k_d)
+        self._refuse_unstable_sampling(phi, f'k_p={k_p:g}, k_d={k_d:g}, k_i={k_i:g}',
+                                       f'k_p(B+k_d)/J={bound:g}', dt)
 
-    def _check_flexible(self, feedback: str, k_p: float, k_d: float, k_i: float) -> None:
-        """The loop around eqs 47-50 with the gains moved to the link side (x r^2)."""
+    def _check_flexible(self, values: Mapping[str, Any], k_p: float, k_d: float,
+                        k_i: float) -> None:
+        """The loop around eqs 47-50, gains moved to the link side (x r^2): Routh, then sampled."""
         flex = self._flexible
         A, B = analysis.flexible_joint_ss(*flex.arguments)
         B = B.reshape(-1, 1)
         r2 = flex.gear_ratio**2
+        row = 2 if values['feedback'] == 'motor' else 0
         position = np.zeros((1, 4))
-        position[0, 2 if feedback == 'motor' else 0] = 1.0
+        position[0, row] = 1.0
         rate = np.roll(position, 1, axis=1)
         closed = A - B @ (r2 * (k_p * position + k_d * rate))
         if k_i > 0:
             closed = np.block([[closed, r2 * k_i * B], [-position, np.zeros((1, 1))]])
-        coeffs = np.poly(closed)
-        result = analysis.routh_hurwitz(coeffs)
+        result = analysis.routh_hurwitz(np.poly(closed))
+        where = 'motor' if row == 2 else 'load'
+        gains = f'k_p={k_p:g}, k_d={k_d:g}, k_i={k_i:g}'
         if not result.is_hurwitz:
-            where = 'motor' if feedback == 'motor' else 'load'
             raise GainError(f'PD/PID on the {where} angle of the flexible joint is unstable '
-                            f'for k_p={k_p:g}, k_d={k_d:g}, k_i={k_i:g}: {result.reason}')
+                            f'for {gains}: {result.reason}')
+        dt = values['sample_time']
+        phi = analysis.sampled_pid_loop(A, B, row, r2 * k_p, r2 * k_d, r2 * k_i, dt,
+                                        values['derivative_filter_cutoff'])
+        self._refuse_unstable_sampling(phi, f'PD/PID on the {where} angle, {gains},',
+                                       'the 4th-order flexible-joint loop', dt)
 
     def configure(self, values: Mapping[str, Any]) -> None:
         """Per-tick arrays."""
