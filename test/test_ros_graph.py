@@ -52,15 +52,26 @@ def status_fields(message) -> dict[str, str]:
     return {kv.key: kv.value for kv in message.values}
 
 
-def test_lockstep_over_ros_reproduces_the_embedded_runner(ros_graph):
+LOCKSTEP_CASES = [  # (scenario, controller executable, sim seconds)
+    ('pid_disturbance.yaml', 'joint_pid_controller', 2.0),
+    ('flexible_state_feedback.yaml', 'state_feedback_controller', 0.5),
+    ('two_link_wall.yaml', 'joint_pd_controller', 0.5),
+]
+
+
+@pytest.mark.parametrize('config, controller, seconds', LOCKSTEP_CASES)
+def test_lockstep_over_ros_reproduces_the_embedded_runner(ros_graph, config, controller,
+                                                          seconds):
+    from geometry_msgs.msg import WrenchStamped
+
     from robot_control.runner import run
     from robot_control.scenario import load_scenario
-    config = 'pid_disturbance.yaml'
     ros_graph.start('sim_bridge.node', *params(config))
     states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
-    ros_graph.start('robot_control.nodes.joint_pid_controller', *params(config))
-    ros_graph.spin_until(lambda: states.last_stamp() >= 2.0, 30.0, '2 s of sim time')
-    embedded = run(load_scenario(CONFIG / config), 2.0)
+    wrenches = Collector(ros_graph, WrenchStamped, '/wrench', KEEP_ALL)
+    ros_graph.start(f'robot_control.nodes.{controller}', *params(config))
+    ros_graph.spin_until(lambda: states.last_stamp() >= seconds, 60, f'{seconds} s of sim time')
+    embedded = run(load_scenario(CONFIG / config), seconds)
     by_time = {round(t * 1e9): p for t, p in zip(embedded.time, embedded.position)}
     compared = set()
     worst = 0.0
@@ -70,8 +81,13 @@ def test_lockstep_over_ros_reproduces_the_embedded_runner(ros_graph):
             worst = max(worst, float(np.max(np.abs(np.asarray(message.position)
                                                    - by_time[key]))))
             compared.add(key)
-    assert len(compared) == len(embedded.time)  # every tick of 2 s, none missing
+    assert len(compared) == len(embedded.time)  # every tick, none missing
     assert worst <= 1e-12
+    if embedded.wrench:  # the F/T sensor: its frame, and the embedded numbers too
+        assert {w.header.frame_id for w in wrenches.messages} == {'ft_site'}
+        last = wrenches.messages[len(embedded.time) - 1]
+        force = [last.wrench.force.x, last.wrench.force.y, last.wrench.force.z]
+        assert force == pytest.approx(list(embedded.wrench[-1][:3]), abs=1e-12)
 
 
 def test_gain_above_the_routh_bound_is_refused_and_nothing_changes(ros_graph):
