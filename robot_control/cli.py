@@ -51,6 +51,14 @@ def _replay(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def _analyze(args: argparse.Namespace) -> int:
+    from robot_control.scenario import load_scenario
+    from robot_control.tuning import analyze
+    for line in analyze(load_scenario(args.config), args.omega_n, args.zeta):
+        print(line)
+    return 0
+
+
 def _params(args: argparse.Namespace) -> int:
     from robot_control.docs import all_parameter_tables
     print(all_parameter_tables())
@@ -69,6 +77,12 @@ def parser() -> argparse.ArgumentParser:
     run_p.set_defaults(func=_run)
     robots_p = sub.add_parser('robots', help='list the robots')
     robots_p.set_defaults(func=_robots)
+    analyze_p = sub.add_parser('analyze', help='poles, bounds and errors the theory predicts '
+                               'for a scenario\'s gains')
+    analyze_p.add_argument('config')
+    analyze_p.add_argument('--omega-n', type=float, help='also design gains for this omega_n')
+    analyze_p.add_argument('--zeta', type=float, default=0.7, help='... and this zeta')
+    analyze_p.set_defaults(func=_analyze)
     params_p = sub.add_parser('params', help='every node parameter (markdown, as in README)')
     params_p.set_defaults(func=_params)
     replay_p = sub.add_parser('replay', help='feed a bag through a controller, no simulator, '

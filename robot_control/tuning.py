@@ -1,0 +1,108 @@
+"""``robot-control analyze``: what the theory says about a scenario's gains, before running.
+
+For the joint PID: the nominal eq-16 model from the MJCF, the closed-loop poles, omega_n and
+zeta of the dominant pair, the Routh bound on k_i (eq 30), the largest k_i the 1 kHz sampled
+loop tolerates, and the steady-state errors of the final value theorem. With a target
+(omega_n, zeta) it also proposes PD and PID gains (design_pd / design_pid).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from robot_control import analysis
+from robot_control.controllers import CONTROLLERS, JointPID, StateFeedbackController
+from robot_control.errors import GainError
+from robot_control.replay import robot_description
+from robot_control.scenario import Scenario
+
+
+def largest_sampled_k_i(controller: JointPID, joint: int, values: dict[str, Any]) -> float:
+    """The largest k_i (by bisection) whose sampled loop is stable, other gains as set."""
+    model = controller.nominal_models(values)[joint]
+    k_p, k_d = values['k_p'][joint], values['k_d'][joint]
+    high = analysis.pid_stability_bound(model.inertia, model.damping, k_p, k_d)
+    low = 0.0
+    for _ in range(60):
+        middle = 0.5 * (low + high)
+        phi = JointPID.sampled_loop(model, k_p, k_d, middle, values['sample_time'],
+                                    values['derivative_filter_cutoff'])
+        low, high = (middle, high) if analysis.spectral_radius(phi) < 1.0 else (low, middle)
+    return low
+
+
+def _pid_report(controller: JointPID, omega_n: float | None, zeta: float | None
+                ) -> list[str]:
+    values = dict(controller.values)
+    lines = []
+    for j, model in enumerate(controller.nominal_models(values)):
+        k_p, k_d, k_i = values['k_p'][j], values['k_d'][j], values['k_i'][j]
+        J, B = model.inertia, model.damping
+        poles = analysis.closed_loop_poles(analysis.pid_char(J, B, k_p, k_d, k_i) if k_i > 0
+                                           else analysis.pd_char(J, B, k_p, k_d))
+        pair = poles[np.argmax(np.abs(poles.imag))] if np.any(poles.imag) else None
+        lines.append(f'{controller.robot.joint_names[j]}: J={J:.6g} kg.m^2, B={B:.6g} N.m.s/rad '
+                     f'(motor shaft), K_m/R={model.torque_per_volt:.6g} N.m/V, r={model.gear_ratio:g}')
+        lines.append(f'  gains k_p={k_p:g}, k_d={k_d:g}, k_i={k_i:g}; poles '
+                     + ', '.join(f'{p:.4g}' for p in poles))
+        if pair is not None:
+            w, z = analysis.second_order_from_poles([pair, pair.conjugate()])
+            lines.append(f'  dominant pair: omega_n={w:.4g} rad/s, zeta={z:.3g}')
+        bound = analysis.pid_stability_bound(J, B, k_p, k_d)
+        sampled = largest_sampled_k_i(controller, j, values)
+        lines.append(f'  k_i bounds: Routh k_p(B+k_d)/J={bound:.6g} (eq 30); sampled every '
+                     f'{values["sample_time"]:g} s: k_i < {sampled:.6g}')
+        lines.append(f'  steady state: load D -> e_ss=+D/k_p (k_i=0) = {1 / k_p:.6g} rad per '
+                     f'N.m; ramp Omega -> e_ss=(B+k_d)Omega/k_p = {(B + k_d) / k_p:.6g} s x Omega'
+                     f' (k_i=0, derivative on measurement); with k_i>0 both vanish')
+        if omega_n and zeta:
+            pd = analysis.design_pd(J, B, omega_n, zeta)
+            pid = analysis.design_pid(J, B, omega_n, zeta)
+            lines.append(f'  design for omega_n={omega_n:g}, zeta={zeta:g}: PD k_p={pd[0]:.6g}, '
+                         f'k_d={pd[1]:.6g}; PID k_p={pid[0]:.6g}, k_d={pid[1]:.6g}, '
+                         f'k_i={pid[2]:.6g}'
+                         + (' (k_d < 0: the motor alone is more damped than asked)'
+                            if min(pd[1], pid[1]) < 0 else ''))
+    return lines
+
+
+def _state_feedback_report(controller: StateFeedbackController, dt: float) -> list[str]:
+    controller.design(dt)
+    flex = controller.flex
+    lines = [f'flexible joint (link side): J_l={flex.load_inertia:.6g}, B_l={flex.load_damping:.6g},'
+             f' J_m r^2={flex.motor_inertia:.6g}, B_m\'={flex.motor_damping:.6g}, '
+             f'k={flex.stiffness:g}; resonance '
+             f'{analysis.flexible_joint_frequency(flex.load_inertia, flex.motor_inertia, flex.stiffness):.5g}'
+             f' rad/s']
+    lines.append('  open-loop poles: ' + ', '.join(f'{p:.4g}'
+                                                   for p in np.linalg.eigvals(controller.A)))
+    lines.append('  k (discrete, ZOH at %g s): ' % dt
+                 + ', '.join(f'{k:.6g}' for k in controller.law.K.ravel())
+                 + f'; N={float(np.squeeze(controller.law.N)):.6g}')
+    if controller.observer is not None:
+        lines.append('  observer l_d: ' + ', '.join(f'{v:.6g}'
+                                                    for v in controller.observer.L_d.ravel()))
+    return lines
+
+
+def analyze(scenario: Scenario, omega_n: float | None = None, zeta: float | None = None
+            ) -> list[str]:
+    """Lines of text describing the scenario's controller against its nominal model."""
+    robot = robot_description(scenario)
+    name = scenario.controller_name
+    try:
+        controller = CONTROLLERS[name](robot, scenario.controller)
+    except GainError as error:
+        return [f'{name}: the gains are refused: {error}']
+    lines = [f'{name} on {robot.name}']
+    if isinstance(controller, JointPID):
+        lines += _pid_report(controller, omega_n, zeta)
+    elif isinstance(controller, StateFeedbackController):
+        from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
+        dt = SIM_BRIDGE_PARAMETERS.resolve(dict(scenario.sim))['control_period']
+        lines += _state_feedback_report(controller, dt)
+    else:
+        lines.append('  (no analysis for this controller: V = k_p (q_d - q) - k_d qd in volts)')
+    return lines
