@@ -39,7 +39,7 @@ setup(
         'matplotlib>=3.7',
     ],
     extras_require={
-        'test': ['pytest>=7'],
+        'test': ['pytest>=7', 'ruff>=0.5'],
         # pure-Python runtime needs of a source-built ROS 2 Jazzy when used from this venv
         'ros': ['lark', 'typing_extensions', 'packaging', 'psutil', 'argcomplete',
                 'osrf_pycommon', 'catkin_pkg', 'empy==3.3.4', 'netifaces',

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-LOG = open(os.devnull, "w") if not os.environ.get("BENCH_LOG") else open(os.environ["BENCH_LOG"], "a")
+LOG = open(os.environ.get('BENCH_LOG', os.devnull), 'a')  # BENCH_LOG=file keeps the nodes' output
 sys.path.insert(0, str(REPO / 'test'))
 
 from ros_harness import ROS_ENV  # noqa: E402

@@ -78,7 +78,7 @@ def parser() -> argparse.ArgumentParser:
     robots_p = sub.add_parser('robots', help='list the robots')
     robots_p.set_defaults(func=_robots)
     analyze_p = sub.add_parser('analyze', help='poles, bounds and errors the theory predicts '
-                               'for a scenario\'s gains')
+                               "for a scenario's gains")
     analyze_p.add_argument('config')
     analyze_p.add_argument('--omega-n', type=float, help='also design gains for this omega_n')
     analyze_p.add_argument('--zeta', type=float, default=0.7, help='... and this zeta')

@@ -45,7 +45,7 @@ def seconds(stamp_msg: Any) -> float:
 
 
 def joint_state(measurement: Measurement) -> dict[str, Any]:
-    """sensor_msgs/JointState from encoder-derived positions/velocities and current-derived effort."""
+    """sensor_msgs/JointState: encoder positions and velocities, effort from the current."""
     return {'header': {'stamp': stamp(measurement.time), 'frame_id': ''},
             'name': list(measurement.names),
             'position': measurement.position.tolist(),

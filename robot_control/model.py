@@ -35,7 +35,8 @@ class MotorParams:
     @property
     def reduced_damping(self) -> float:
         """B of eq 16: B_m + K_b K_m / R (errata 4)."""
-        return self.viscous_friction + self.back_emf_constant * self.torque_constant / self.resistance
+        electrical = self.back_emf_constant * self.torque_constant / self.resistance
+        return self.viscous_friction + electrical
 
     def torque_per_volt(self) -> float:
         """u = (K_m / R) V: the reduced model's input gain (eq 15-16)."""
@@ -56,7 +57,8 @@ class MotorParams:
     def characteristic_poles(self, load_inertia: float = 0.0) -> np.ndarray:
         """Roots of s[(Ls + R)(J s + B_m) + K_b K_m] (eq 14), J = J_m + J_l / r^2; sorted."""
         inertia = self.rotor_inertia + load_inertia / self.gear_ratio**2
-        quadratic = np.polymul([self.inductance, self.resistance], [inertia, self.viscous_friction])
+        quadratic = np.polymul([self.inductance, self.resistance],
+                               [inertia, self.viscous_friction])
         quadratic = np.polyadd(quadratic, [self.back_emf_constant * self.torque_constant])
         poles = np.concatenate([[0.0], np.roots(quadratic)])
         return np.sort_complex(poles)[::-1]

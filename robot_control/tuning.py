@@ -44,7 +44,8 @@ def _pid_report(controller: JointPID, omega_n: float | None, zeta: float | None
                                            else analysis.pd_char(J, B, k_p, k_d))
         pair = poles[np.argmax(np.abs(poles.imag))] if np.any(poles.imag) else None
         lines.append(f'{controller.robot.joint_names[j]}: J={J:.6g} kg.m^2, B={B:.6g} N.m.s/rad '
-                     f'(motor shaft), K_m/R={model.torque_per_volt:.6g} N.m/V, r={model.gear_ratio:g}')
+                     f'(motor shaft), K_m/R={model.torque_per_volt:.6g} N.m/V, '
+                     f'r={model.gear_ratio:g}')
         lines.append(f'  gains k_p={k_p:g}, k_d={k_d:g}, k_i={k_i:g}; poles '
                      + ', '.join(f'{p:.4g}' for p in poles))
         if pair is not None:
@@ -71,11 +72,12 @@ def _pid_report(controller: JointPID, omega_n: float | None, zeta: float | None
 def _state_feedback_report(controller: StateFeedbackController, dt: float) -> list[str]:
     controller.design(dt)
     flex = controller.flex
-    lines = [f'flexible joint (link side): J_l={flex.load_inertia:.6g}, B_l={flex.load_damping:.6g},'
-             f' J_m r^2={flex.motor_inertia:.6g}, B_m\'={flex.motor_damping:.6g}, '
-             f'k={flex.stiffness:g}; resonance '
-             f'{analysis.flexible_joint_frequency(flex.load_inertia, flex.motor_inertia, flex.stiffness):.5g}'
-             f' rad/s']
+    resonance = analysis.flexible_joint_frequency(flex.load_inertia, flex.motor_inertia,
+                                                  flex.stiffness)
+    lines = [f'flexible joint (link side): J_l={flex.load_inertia:.6g}, '
+             f'B_l={flex.load_damping:.6g}, J_m r^2={flex.motor_inertia:.6g}, '
+             f"B_m'={flex.motor_damping:.6g}, k={flex.stiffness:g}; resonance "
+             f'{resonance:.5g} rad/s']
     lines.append('  open-loop poles: ' + ', '.join(f'{p:.4g}'
                                                    for p in np.linalg.eigvals(controller.A)))
     lines.append('  k (discrete, ZOH at %g s): ' % dt

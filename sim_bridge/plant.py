@@ -19,8 +19,7 @@ from robot_control.signals import Measurement
 from sim_bridge.environment import LoadTorque, Wall
 from sim_bridge.motors import DriveArrays, current_limited_voltage
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
-from sim_bridge.robots import (ENCODER_SUFFIX, LOAD_ENCODER_SUFFIX, RobotDescription,
-                               build_robot)
+from sim_bridge.robots import (ENCODER_SUFFIX, LOAD_ENCODER_SUFFIX, build_robot)
 from sim_bridge.sensors import Encoders
 
 RUNTIME_NAMES = tuple(s.name for s in SIM_BRIDGE_PARAMETERS if s.runtime)

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import mujoco
-import numpy as np
 
 from robot_control.errors import ConfigError
 from robot_control.model import RobotDescription
@@ -110,8 +109,11 @@ def describe(name: str, model: mujoco.MjModel, mjcf: str, overrides: Mapping[str
     load_joints = []
     for sensor in range(model.nsensor):
         if model.sensor_type[sensor] == mujoco.mjtSensor.mjSENS_JOINTPOS:
-            load_joints.append(mujoco.mj_id2name(model, obj.mjOBJ_JOINT, model.sensor_objid[sensor]))
-    joint_names = [load_joints[i] if i < len(load_joints) else j for i, j in enumerate(motor_joints)]
+            joint = model.sensor_objid[sensor]
+            load_joints.append(mujoco.mj_id2name(model, obj.mjOBJ_JOINT, joint))
+    # the link joints: a load encoder's joint where there is one (flexible), else the motor's
+    joint_names = [load_joints[i] if i < len(load_joints) else j
+                   for i, j in enumerate(motor_joints)]
     has_ft = mujoco.mj_name2id(model, obj.mjOBJ_SITE, FT_SITE) >= 0
     return RobotDescription(
         name=name, mjcf=mjcf, joint_names=tuple(joint_names),

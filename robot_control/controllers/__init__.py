@@ -5,7 +5,8 @@ from robot_control.controllers.joint_pd import JointPD
 from robot_control.controllers.joint_pid import JointPID
 from robot_control.controllers.state_feedback import StateFeedbackController
 
-CONTROLLERS: dict[str, type[Controller]] = {cls.NODE_NAME: cls for cls in (JointPD, JointPID, StateFeedbackController)}
+CONTROLLERS: dict[str, type[Controller]] = {
+    cls.NODE_NAME: cls for cls in (JointPD, JointPID, StateFeedbackController)}
 
 __all__ = ['CONTROLLERS', 'Controller', 'JointPD', 'JointPID',
            'StateFeedbackController']

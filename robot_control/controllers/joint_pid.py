@@ -50,7 +50,7 @@ PID_PARAMETERS = table([
               '(0 = the torque K_m V_max / R)', minimum=0.0, maximum=1e3, per_joint=True),
     ParamSpec('back_calculation_gain', 100.0, '1/s', 'k_t of back-calculation anti-windup',
               minimum=0.0, maximum=1e6),
-    ParamSpec('feedforward', False, '', 'add u_ff = J theta_d\'\' + B theta_d\' (eq 36-38)'),
+    ParamSpec('feedforward', False, '', "add u_ff = J theta_d'' + B theta_d' (eq 36-38)"),
     ParamSpec('feedback', 'joint', '', 'which encoder closes the loop: the joint (link side) '
               'or the motor (differs only on a flexible joint)', choices=('joint', 'motor'),
               runtime=False),

@@ -1,4 +1,4 @@
-"""`ros2 run robot_control joint_pd_controller`: the JointPD law as a node (see controller_node)."""
+"""`ros2 run robot_control joint_pd_controller`: JointPD as a node (see controller_node)."""
 
 import sys
 

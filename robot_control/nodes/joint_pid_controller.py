@@ -1,4 +1,4 @@
-"""`ros2 run robot_control joint_pid_controller`: the JointPID law as a node (see controller_node)."""
+"""`ros2 run robot_control joint_pid_controller`: JointPID as a node (see controller_node)."""
 
 import sys
 

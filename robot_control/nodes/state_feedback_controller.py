@@ -1,4 +1,4 @@
-"""`ros2 run robot_control state_feedback_controller`: the StateFeedbackController law as a node (see controller_node)."""
+"""`ros2 run robot_control state_feedback_controller`: see controller_node."""
 
 import sys
 
