@@ -40,10 +40,8 @@ setup(
     ],
     extras_require={
         'test': ['pytest>=7', 'ruff>=0.5'],
-        # pure-Python runtime needs of a source-built ROS 2 Jazzy when used from this venv
-        'ros': ['lark', 'typing_extensions', 'packaging', 'psutil', 'argcomplete',
-                'osrf_pycommon', 'catkin_pkg', 'empy==3.3.4', 'netifaces',
-                'colcon-common-extensions'],
+        # what a source-built ROS 2 Jazzy needs from this venv (ros2cli, launch), and colcon
+        'ros': ['lark', 'packaging', 'psutil', 'argcomplete', 'colcon-common-extensions'],
     },
     zip_safe=False,
     maintainer='robot_control maintainers',
