@@ -6,7 +6,7 @@ std_msgs/Float64MultiArray, geometry_msgs/WrenchStamped, trajectory_msgs/JointTr
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -22,9 +22,17 @@ TOPIC_MOTOR_VOLTAGE = '/motor_voltage'
 TOPIC_WRENCH = '/wrench'
 
 
+TOPIC_APPLIED_VOLTAGE = '/sim_bridge/applied_voltage'
+
+
 def desired_topic(controller: str) -> str:
     """Where a controller publishes the reference sample it used at each tick."""
     return f'/{controller}/desired'
+
+
+def state_topic(controller: str) -> str:
+    """Where a controller publishes its internal state (~/state)."""
+    return f'/{controller}/state'
 
 
 def nanoseconds(time: float) -> int:
@@ -60,6 +68,14 @@ def float64_array(values: Sequence[float] | np.ndarray, labels: Sequence[str] = 
     dims = [{'label': ','.join(labels), 'size': len(values), 'stride': len(values)}] \
         if labels else []
     return {'layout': {'dim': dims, 'data_offset': 0}, 'data': values}
+
+
+def controller_state(state: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """~/state: every field of the controller's last_state, labelled 'field.joint'."""
+    labels = [f'{key}.{j}' for key, value in state.items() for j in range(len(value))]
+    values = np.concatenate([np.asarray(v, float).ravel() for v in state.values()]) \
+        if state else []
+    return float64_array(values, labels)
 
 
 def wrench_stamped(time: float, frame: str, wrench: np.ndarray) -> dict[str, Any]:

@@ -51,15 +51,20 @@ class BagRecorder:
     def __init__(self, path: str | Path, controller: str, has_wrench: bool) -> None:
         self.bag = BagWriter(path)
         self.desired = msgs.desired_topic(controller)
+        self.state = msgs.state_topic(controller)
         self.bag.add_topic(msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE)
         self.bag.add_topic(msgs.TOPIC_MOTOR_VOLTAGE, msgs.FLOAT64_ARRAY)
         self.bag.add_topic(self.desired, msgs.JOINT_TRAJECTORY)
+        self.bag.add_topic(self.state, msgs.FLOAT64_ARRAY)
+        self.bag.add_topic(msgs.TOPIC_APPLIED_VOLTAGE, msgs.FLOAT64_ARRAY)
         if has_wrench:
             self.bag.add_topic(msgs.TOPIC_WRENCH, msgs.WRENCH_STAMPED)
 
     def tick(self, measurement: Measurement, frame: str, joint_names: tuple[str, ...],
-             motor_names: tuple[str, ...], reference: Any, command: np.ndarray) -> None:
-        """Record one tick: measurement, wrench, reference sample, command."""
+             motor_names: tuple[str, ...], reference: Any, command: np.ndarray,
+             state: Mapping[str, np.ndarray]) -> None:
+        """Record one tick as the ROS graph carries it: measurement, wrench, applied volts,
+        the controller's reference sample and state, the command."""
         t = msgs.nanoseconds(measurement.time)
         self.bag.write(msgs.TOPIC_JOINT_STATES, msgs.joint_state(measurement), t)
         if measurement.wrench is not None:
@@ -67,6 +72,9 @@ class BagRecorder:
                            msgs.wrench_stamped(measurement.time, frame, measurement.wrench), t)
         self.bag.write(self.desired, msgs.desired_point(measurement.time, joint_names,
                                                         reference), t)
+        self.bag.write(msgs.TOPIC_APPLIED_VOLTAGE,
+                       msgs.float64_array(measurement.voltage, motor_names), t)
+        self.bag.write(self.state, msgs.controller_state(state), t)
         self.bag.write(msgs.TOPIC_MOTOR_VOLTAGE, msgs.float64_array(command, motor_names), t)
 
     def close(self) -> None:
@@ -106,7 +114,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                 log.rejected_commands += 1
             if recorder is not None:
                 recorder.tick(measurement, robot.ft_frame, robot.joint_names,
-                              robot.motor_joint_names, reference, command)
+                              robot.motor_joint_names, reference, command,
+                              controller.last_state)
             log.time.append(measurement.time)
             log.position.append(measurement.position)
             log.velocity.append(measurement.velocity)

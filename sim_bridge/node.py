@@ -58,7 +58,8 @@ class SimBridgeNode(Node):
                            if robot.has_ft_sensor else None)
         self.clock_pub = self.create_publisher(Clock, '/clock', STREAM)
         self.status_pub = self.create_publisher(DiagnosticStatus, '~/status', STREAM)
-        self.applied_pub = self.create_publisher(Float64MultiArray, '~/applied_voltage', STREAM)
+        self.applied_pub = self.create_publisher(Float64MultiArray, msgs.TOPIC_APPLIED_VOLTAGE,
+                                                 STREAM)
         self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
         self.description_pub.publish(String(data=description_to_json(robot, self.period)))
         self.create_subscription(Float64MultiArray, 'motor_voltage', self._on_command,

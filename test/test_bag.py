@@ -37,7 +37,8 @@ def test_bag_opens_in_rosbags_with_jazzy_types(tmp_path, scenario):
             if connection.topic == msgs.TOPIC_JOINT_STATES:
                 last = (timestamp, reader.deserialize(raw, connection.msgtype))
     assert counts == {'/joint_states': ticks, '/motor_voltage': ticks, '/wrench': ticks,
-                      '/joint_pd_controller/desired': ticks}
+                      '/joint_pd_controller/desired': ticks, '/joint_pd_controller/state': ticks,
+                      '/sim_bridge/applied_voltage': ticks}
     assert types['/wrench'] == msgs.WRENCH_STAMPED
     timestamp, message = last
     assert timestamp == msgs.nanoseconds(log.time[-1])  # sim time, not wall time

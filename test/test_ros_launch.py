@@ -84,11 +84,11 @@ def test_ros2_bag_info_and_play_accept_the_embedded_bag(workspace, tmp_path):
     info = ros_shell(workspace, f'ros2 bag info {bag}', next_domain())
     output, _ = info.communicate(timeout=60)
     assert info.returncode == 0, output
-    assert 'Messages:          800' in output or 'Messages: 800' in output.replace('  ', ' '), \
-        output
+    text = ' '.join(output.split())  # whitespace-insensitive
+    assert 'Messages: 1200' in text, output  # 6 topics x 200 ticks
     for line in ('/joint_states | Type: sensor_msgs/msg/JointState | Count: 200',
                  '/wrench | Type: geometry_msgs/msg/WrenchStamped | Count: 200'):
-        assert line in ' '.join(output.split()).replace(' |', ' |'), output
+        assert line in text, output
     play = ros_shell(workspace, f'ros2 bag play {bag}', next_domain())
     output, _ = play.communicate(timeout=60)
     assert play.returncode == 0, output

@@ -131,11 +131,8 @@ class ControllerNode(Node):
                                       msgs.float64_array(command, robot.motor_joint_names)))
         self.desired_pub.publish(fill(JointTrajectory(), msgs.desired_point(
             measurement.time, robot.joint_names, reference)))
-        state = self.controller.last_state
-        labels = [f'{key}.{j}' for key in state for j in range(len(state[key]))]
-        values = np.concatenate([np.asarray(v, float).ravel() for v in state.values()]) \
-            if state else []
-        self.state_pub.publish(fill(Float64MultiArray(), msgs.float64_array(values, labels)))
+        self.state_pub.publish(fill(Float64MultiArray(),
+                                    msgs.controller_state(self.controller.last_state)))
 
 
 def run_controller(controller_class: type[Controller], args: list[str] | None = None) -> int:
