@@ -28,7 +28,7 @@ from std_srvs.srv import SetBool, Trigger
 from robot_control import messages as msgs
 from robot_control.errors import CommandError
 from robot_control.model import description_to_json
-from robot_control.nodes.common import (LATEST, STREAM, changes_of, declare_table, fill,
+from robot_control.nodes.common import (LATEST, PUBLISHED, STREAM, changes_of, declare_table, fill,
                                         spin_node, validating)
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.plant import Plant
@@ -53,13 +53,13 @@ class SimBridgeNode(Node):
         self.waiting = False
         self.answered = False  # a command arrived for the measurement last published
         robot = self.plant.description
-        self.joint_pub = self.create_publisher(JointState, 'joint_states', STREAM)
-        self.wrench_pub = (self.create_publisher(WrenchStamped, 'wrench', STREAM)
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', PUBLISHED)
+        self.wrench_pub = (self.create_publisher(WrenchStamped, 'wrench', PUBLISHED)
                            if robot.has_ft_sensor else None)
-        self.clock_pub = self.create_publisher(Clock, '/clock', STREAM)
+        self.clock_pub = self.create_publisher(Clock, '/clock', PUBLISHED)
         self.status_pub = self.create_publisher(DiagnosticStatus, '~/status', STREAM)
         self.applied_pub = self.create_publisher(Float64MultiArray, msgs.TOPIC_APPLIED_VOLTAGE,
-                                                 STREAM)
+                                                 PUBLISHED)
         self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
         self.description_pub.publish(String(data=description_to_json(robot, self.period)))
         self.create_subscription(Float64MultiArray, 'motor_voltage', self._on_command,

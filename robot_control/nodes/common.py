@@ -23,12 +23,18 @@ from robot_control.params import ParamSpec, ParamTable
 LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                     reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Measurements and commands: reliable, volatile (nothing stale is ever acted on), with room
-# for a slow reader such as the recorder. A late controller gets the measurement the
-# simulator waits on from its periodic re-publication.
-STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+# Measurements and commands: reliable and volatile (nothing stale is ever acted on; a late
+# controller gets the measurement the simulator waits on from its periodic re-publication).
+# A reliable writer only redelivers what its history still holds, so publishers keep a
+# second of samples at 1 kHz for a slow reader such as the recorder (which reads as deep);
+# controllers read shallow, to act on fresh data.
+STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                     reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE)
+PUBLISHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+RECORDING = PUBLISHED
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:

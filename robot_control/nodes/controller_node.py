@@ -23,7 +23,7 @@ from robot_control import messages as msgs
 from robot_control.controllers.base import Controller
 from robot_control.errors import GainError
 from robot_control.model import description_from_json
-from robot_control.nodes.common import (LATEST, STREAM, changes_of, declare_table, fill,
+from robot_control.nodes.common import (LATEST, PUBLISHED, STREAM, changes_of, declare_table, fill,
                                         spin_node, validating)
 from robot_control.signals import ReferenceSample
 from robot_control.trajectories import Trajectory
@@ -45,9 +45,9 @@ class ControllerNode(Node):
         self.torque_per_amp = np.zeros(0)
         self.add_on_set_parameters_callback(validating(self._check))
         self.add_post_set_parameters_callback(self._apply)
-        self.voltage_pub = self.create_publisher(Float64MultiArray, 'motor_voltage', STREAM)
-        self.state_pub = self.create_publisher(Float64MultiArray, '~/state', STREAM)
-        self.desired_pub = self.create_publisher(JointTrajectory, '~/desired', STREAM)
+        self.voltage_pub = self.create_publisher(Float64MultiArray, 'motor_voltage', PUBLISHED)
+        self.state_pub = self.create_publisher(Float64MultiArray, '~/state', PUBLISHED)
+        self.desired_pub = self.create_publisher(JointTrajectory, '~/desired', PUBLISHED)
         self.create_subscription(String, '/robot_description', self._on_description, LATEST)
         self.create_subscription(JointState, 'joint_states', self._on_joint_states, STREAM)
         self.create_subscription(WrenchStamped, 'wrench', self._on_wrench, STREAM)

@@ -23,7 +23,7 @@ from std_msgs.msg import Float64MultiArray, String
 from robot_control import messages as msgs
 from robot_control.bag import read_bag
 from robot_control.model import description_to_json
-from robot_control.nodes.common import LATEST, STREAM
+from robot_control.nodes.common import LATEST, PUBLISHED, STREAM
 from robot_control.replay import robot_description, sim_parameters
 from robot_control.scenario import load_scenario
 
@@ -38,8 +38,8 @@ class PlayerNode(Node):
         period = sim_parameters(scenario)['control_period']
         self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
         self.description_pub.publish(String(data=description_to_json(self.robot, period)))
-        self.state_pub = self.create_publisher(JointState, 'joint_states', STREAM)
-        self.wrench_pub = self.create_publisher(WrenchStamped, 'wrench', STREAM)
+        self.state_pub = self.create_publisher(JointState, 'joint_states', PUBLISHED)
+        self.wrench_pub = self.create_publisher(WrenchStamped, 'wrench', PUBLISHED)
         self.answers: list[np.ndarray] = []
         self.create_subscription(Float64MultiArray, 'motor_voltage',
                                  lambda m: self.answers.append(np.asarray(m.data)), STREAM)

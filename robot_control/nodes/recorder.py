@@ -8,17 +8,17 @@ the node's clock (sim time with use_sim_time, which the launch files set).
 
 from __future__ import annotations
 
+import struct
 import sys
 from pathlib import Path
 from typing import Any
 
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from rosidl_runtime_py.utilities import get_message
 
 from robot_control import messages as msgs
 from robot_control.bag import RECORDER_PARAMETERS, RawBagWriter
-from robot_control.nodes.common import STREAM, declare_table, spin_node
+from robot_control.nodes.common import RECORDING, declare_table, spin_node
 
 KNOWN_TYPES = {msgs.TOPIC_JOINT_STATES: msgs.JOINT_STATE,
                msgs.TOPIC_MOTOR_VOLTAGE: msgs.FLOAT64_ARRAY,
@@ -62,9 +62,9 @@ class RecorderNode(Node):
         last = {'time': None}
 
         def write(raw: bytes) -> None:
-            if stamped:
-                stamp = deserialize_message(raw, cls).header.stamp
-                log_time = stamp.sec * 1_000_000_000 + stamp.nanosec
+            if stamped:  # CDR: encapsulation (byte 1: 1 = little endian), then header.stamp
+                sec, nanosec = struct.unpack_from('<iI' if raw[1] & 1 else '>iI', raw, 4)
+                log_time = sec * 1_000_000_000 + nanosec
                 if log_time == last['time']:
                     return  # sim_bridge re-offered a measurement nobody answered yet
                 last['time'] = log_time
@@ -72,7 +72,7 @@ class RecorderNode(Node):
                 log_time = self.get_clock().now().nanoseconds
             self.bag.write_raw(topic, raw, log_time)
             self.count += 1
-        self.subscribed[topic] = self.create_subscription(cls, topic, write, STREAM, raw=True)
+        self.subscribed[topic] = self.create_subscription(cls, topic, write, RECORDING, raw=True)
         self.get_logger().info(f'subscribed {topic} [{msgtype}]')
 
     def close(self) -> None:
