@@ -49,7 +49,7 @@ class SimBridgeNode(Node):
         self.mode = self.plant.parameters['mode']
         self.supervisor = Supervisor(self.plant.parameters['watchdog_timeout'])
         self.lock = threading.RLock()
-        self.paused = False
+        self.paused = bool(values['paused'])
         self.waiting = False
         self.answered = False  # a command arrived for the measurement last published
         robot = self.plant.description
@@ -96,7 +96,14 @@ class SimBridgeNode(Node):
         with self.lock:
             self.plant.apply_runtime(changes)
             self.supervisor.timeout = self.plant.parameters['watchdog_timeout']
+            if 'paused' in changes:
+                self._set_paused(bool(changes['paused']))
         self.get_logger().info(f'parameters changed: {changes}')
+
+    def _set_paused(self, paused: bool) -> None:
+        self.paused = paused
+        if not paused and self.mode == 'lockstep' and self.waiting and self.answered:
+            self._advance()  # the answer came while paused
 
     # -- commands ------------------------------------------------------------------------
     def _watch_graph(self) -> None:
@@ -202,11 +209,9 @@ class SimBridgeNode(Node):
         return response
 
     def _pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        with self.lock:
-            self.paused = bool(request.data)
-            if not self.paused and self.mode == 'lockstep' and self.waiting and self.answered:
-                self._advance()  # the answer came while paused
-        response.success = True
+        # through the parameter, so `ros2 param get /sim_bridge paused` agrees
+        result = self.set_parameters([Parameter('paused', value=bool(request.data))])[0]
+        response.success = result.successful
         response.message = 'paused' if self.paused else 'running'
         return response
 

@@ -18,6 +18,8 @@ SIM_BRIDGE_PARAMETERS = table([
               runtime=False),
     ParamSpec('watchdog_timeout', 0.1, 's', 'zero volts when no fresh command for this long',
               minimum=0.0, strict_minimum=True, maximum=60.0),
+    ParamSpec('paused', False, '', 'hold the simulation (also the ~/pause service); ~/step '
+              'advances one period while paused'),
     ParamSpec('gravity', True, '', 'gravity on (false: horizontal plane)', runtime=False),
     ParamSpec('gear_ratio', [], '', 'gear ratio r per motor ([] keeps the MJCF value)',
               minimum=1.0, maximum=1000.0, per_joint=True, runtime=False),

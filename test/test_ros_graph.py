@@ -288,3 +288,18 @@ def _trajectory(sec: int, nanosec: int):
         JointTrajectoryPoint(positions=[0.5], time_from_start=Duration(nanosec=500_000_000))])
     message.header.stamp.sec, message.header.stamp.nanosec = sec, nanosec
     return message
+
+
+def test_pause_is_also_a_parameter(ros_graph):
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'))
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
+    ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
+    ros_graph.spin_until(lambda: states.last_stamp() > 0.2, 20, 'running')
+    assert ros_graph.set_parameter('sim_bridge', 'paused', True).successful
+    ros_graph.spin_for(0.3)
+    frozen = states.last_stamp()
+    ros_graph.spin_for(0.3)
+    assert states.last_stamp() == frozen
+    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
+    assert ros_graph.get_parameter('sim_bridge', 'paused') is False
+    ros_graph.spin_until(lambda: states.last_stamp() > frozen + 0.1, 10, 'running again')
