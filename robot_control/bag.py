@@ -39,11 +39,6 @@ def message_definition(msgtype: str) -> str:
     return text
 
 
-def schema_name(msgtype: str) -> str:
-    """The schema name ROS 2 uses in MCAP: 'pkg/msg/Type'."""
-    return msgtype
-
-
 class _CheckpointFile:
     """The file under an MCAP writer, kept a complete MCAP after every chunk.
 
@@ -163,7 +158,7 @@ class BagWriter(_CheckpointedWriter):
     def add_topic(self, topic: str, msgtype: str) -> None:
         """Declare ``topic`` with its message type (once)."""
         if msgtype not in self._schemas:
-            self._schemas[msgtype] = self._writer.register_msgdef(schema_name(msgtype),
+            self._schemas[msgtype] = self._writer.register_msgdef(msgtype,
                                                                   message_definition(msgtype))
         self._topics[topic] = msgtype
 
@@ -192,7 +187,7 @@ class RawBagWriter(_CheckpointedWriter):
         """Declare ``topic`` (once) with its Jazzy schema."""
         if msgtype not in self._schemas:
             self._schemas[msgtype] = self._writer.register_schema(
-                schema_name(msgtype), 'ros2msg', message_definition(msgtype).encode())
+                msgtype, 'ros2msg', message_definition(msgtype).encode())
         if topic not in self._channels:
             self._channels[topic] = self._writer.register_channel(
                 topic, 'cdr', self._schemas[msgtype])
@@ -272,8 +267,3 @@ def read_bag(path: str | Path) -> BagContents:
         if truncated:
             raise BagError(f'{path}: not a readable MCAP file ({problem})')
     return BagContents(result, truncated, problem)
-
-
-def iter_topics(contents: BagContents) -> list[str]:
-    """Topic names present."""
-    return sorted(contents.messages)

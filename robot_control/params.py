@@ -36,13 +36,6 @@ class ParamSpec:
     strict_minimum: bool = False
     length: int | None = None  # a fixed-length list of floats (not per joint)
 
-    @property
-    def kind(self) -> type:
-        """Python type of one element of the value."""
-        if self.per_joint or self.length is not None:
-            return float
-        return type(self.default)
-
     def limits(self) -> str:
         """'one of a, b' or 'range [low, high]' ('' when unconstrained)."""
         if self.choices:

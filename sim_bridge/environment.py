@@ -45,10 +45,6 @@ class LoadTorque:
         object.__setattr__(self, '_opposing', -np.asarray(self.torques, dtype=float))
         object.__setattr__(self, '_zero', np.zeros_like(self._opposing))
 
-    def at(self, time: float) -> np.ndarray:
-        """Load torque at sim time ``time`` (zeros before the step)."""
-        return -self.opposing(time)
-
     def opposing(self, time: float) -> np.ndarray:
         """The generalised force the load applies to the joints: -tau_l from the step on."""
         if time + 1e-12 < self.start_time:

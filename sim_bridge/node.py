@@ -179,7 +179,7 @@ class SimBridgeNode(Node):
                 if not self.paused:
                     self._advance()
             lateness = time.monotonic() - next_tick
-            self.supervisor.tick(self.period, lateness)
+            self.supervisor.tick(lateness)
             if lateness > self.period:  # overrun: do not try to catch up
                 next_tick = time.monotonic()
             else:

@@ -82,7 +82,7 @@ class Supervisor:
                         f't={sim_time:.3f} s)')
             self._said_waiting = True
 
-    def tick(self, period: float, lateness: float) -> None:
+    def tick(self, lateness: float) -> None:
         """Realtime statistics: an overrun is a tick that ended after its deadline."""
         self.ticks += 1
         if lateness > 0.0:

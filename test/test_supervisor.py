@@ -1,0 +1,64 @@
+"""The drive supervisor (pure): watchdog, e-stop, rejections, overruns -- each said once."""
+
+from sim_bridge.plant import Plant
+from sim_bridge.supervisor import Supervisor
+
+
+class Log:
+    def __init__(self):
+        self.lines = []
+
+    def warn(self, text):
+        self.lines.append(('warn', text))
+
+    def info(self, text):
+        self.lines.append(('info', text))
+
+
+def test_watchdog_expires_once_and_a_fresh_command_resumes():
+    log, supervisor = Log(), Supervisor(timeout=0.1)
+    assert not supervisor.expired(5.0, log)  # no command yet: nothing to time out
+    supervisor.fresh(1.0, log)
+    assert not supervisor.expired(1.1, log)
+    assert supervisor.expired(1.1001, log) and supervisor.expired(1.5, log)
+    assert [t for t in log.lines if 'watchdog' in t[1]] == [
+        ('warn', 'watchdog: no command for 0.100 s (> 0.1 s): zero volts until a fresh command')]
+    supervisor.fresh(1.6, log)
+    assert not supervisor.stale and log.lines[-1] == ('info', 'fresh command: resuming')
+
+
+def test_estop_latches_until_cleared_and_rejections_are_counted_per_reason():
+    log, supervisor = Log(), Supervisor(timeout=0.1)
+    supervisor.estop(log)
+    supervisor.estop(log)
+    supervisor.fresh(0.0, log)
+    assert supervisor.estopped  # a command does not release it
+    supervisor.clear_estop(log)
+    assert not supervisor.estopped
+    for _ in range(3):
+        supervisor.rejected('motor_voltage[0]=nan is not finite', log)
+    supervisor.rejected('motor_voltage has 2 values, expected 1', log)
+    assert supervisor.rejections == {'motor_voltage[0]': 3,
+                                     'motor_voltage has 2 values, expected 1': 1}
+    assert sum(1 for kind, text in log.lines if 'rejected command' in text) == 2
+
+
+def test_status_reports_overruns_and_the_plant_counters():
+    supervisor = Supervisor(timeout=0.1)
+    for lateness in (-1e-4, 2e-4, -1e-4, -1e-4):
+        supervisor.tick(lateness)
+    plant = Plant({'robot': 'dc_motor'})
+    status = supervisor.status(plant)
+    assert status['overrun_percent'] == '25.00'
+    assert status['worst_lateness_ms'] == '0.200'
+    assert status['rejected_commands'] == '0' and status['stale'] == 'false'
+
+
+def test_a_missing_controller_is_said_once():
+    log, supervisor = Log(), Supervisor(timeout=0.1)
+    supervisor.published(0.0)
+    for now in (0.5, 1.5, 2.5, 3.5):
+        supervisor.check_waiting(now, 0.0, True, log)
+        supervisor.published(now)  # re-offers do not restart the count
+    assert [t for t in log.lines if 'waiting' in t[1]] == [
+        ('warn', 'lockstep: waiting for a command on motor_voltage (sim paused at t=0.000 s)')]
