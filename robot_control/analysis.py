@@ -400,7 +400,7 @@ def error_transfer_functions(J: float, B: float, k_p: float, k_d: float = 0.0,
     c = npp.polyadd(npp.polymul(q, [k_p, k_d_err]), [k_i])
     ff = plant if feedforward else np.array([0.0])
     meas = npp.polymul(q, [0.0, k_d_meas])
-    den = npp.polyadd(npp.polyadd(npp.polymul(q, plant), c), meas)
+    den: np.ndarray = npp.polyadd(npp.polyadd(npp.polymul(q, plant), c), meas)
     num_r = npp.polymul(q, npp.polyadd(npp.polysub(plant, ff), [0.0, k_d_meas]))
     return ErrorTransferFunctions(num_reference=_hf(num_r), num_disturbance=_hf(q), den=_hf(den))
 

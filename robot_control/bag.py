@@ -14,7 +14,7 @@ import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, cast
 
 from robot_control.errors import BagError
 from robot_control.params import ParamSpec, table
@@ -150,7 +150,7 @@ class BagWriter(_CheckpointedWriter):
     def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
         from mcap_ros2.writer import Writer
         super().__init__(path)
-        self._writer = Writer(self._file, chunk_size=chunk_size)
+        self._writer = Writer(cast(Any, self._file), chunk_size=chunk_size)
         self._started(self._writer._writer)
         self._schemas: dict[str, Any] = {}
         self._topics: dict[str, str] = {}
@@ -176,7 +176,7 @@ class RawBagWriter(_CheckpointedWriter):
     def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
         from mcap.writer import CompressionType, Writer
         super().__init__(path)
-        self._writer = Writer(self._file, chunk_size=chunk_size,
+        self._writer = Writer(cast(Any, self._file), chunk_size=chunk_size,
                               compression=CompressionType.ZSTD)
         self._writer.start(profile='ros2', library='robot_control')
         self._started(self._writer)

@@ -48,8 +48,9 @@ def stamp(time: float) -> dict[str, int]:
 
 def seconds(stamp_msg: Any) -> float:
     """builtin_interfaces/Time (dict or object) to float seconds."""
-    get = stamp_msg.get if isinstance(stamp_msg, dict) else stamp_msg.__getattribute__
-    return get('sec') + get('nanosec') * 1e-9
+    if isinstance(stamp_msg, dict):
+        return stamp_msg['sec'] + stamp_msg['nanosec'] * 1e-9
+    return stamp_msg.sec + stamp_msg.nanosec * 1e-9
 
 
 def joint_state(measurement: Measurement) -> dict[str, Any]:
@@ -73,8 +74,8 @@ def float64_array(values: Sequence[float] | np.ndarray, labels: Sequence[str] = 
 def controller_state(state: Mapping[str, np.ndarray]) -> dict[str, Any]:
     """~/state: every field of the controller's last_state, labelled 'field.joint'."""
     labels = [f'{key}.{j}' for key, value in state.items() for j in range(len(value))]
-    values = np.concatenate([np.asarray(v, float).ravel() for v in state.values()]) \
-        if state else []
+    values: np.ndarray = np.concatenate([np.asarray(v, float).ravel()
+                                         for v in state.values()]) if state else np.zeros(0)
     return float64_array(values, labels)
 
 

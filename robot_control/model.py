@@ -6,7 +6,7 @@ Nothing here imports MuJoCo: controllers see only this (DESIGN.md, Layers).
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
@@ -85,7 +85,8 @@ class RobotDescription:
     has_ft_sensor: bool
     ft_frame: str
     spring_stiffness: float = 0.0
-    joint_damping: Mapping[str, float] = None  # viscous B at each joint (link side)
+    # viscous B at each joint (link side)
+    joint_damping: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def n_joints(self) -> int:

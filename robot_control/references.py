@@ -47,7 +47,7 @@ class ReferenceSignal:
             return ReferenceSample(self.offset + self.amplitude * tau, self.amplitude,
                                    self._zeros)
         q, qd, qdd = sine_reference(tau, self.amplitude, self.frequency, offset=self.offset)
-        return ReferenceSample(q, qd, qdd)
+        return ReferenceSample(np.asarray(q), np.asarray(qd), np.asarray(qdd))
 
 
 def sample_reference(values: Mapping[str, Any], time: float) -> ReferenceSample:

@@ -375,8 +375,8 @@ def _out(x: np.ndarray, scalar: bool) -> Value:
     return float(x) if scalar and np.ndim(x) == 0 else x
 
 
-def step_reference(t: ArrayLike, amplitude: float = 1.0, time: float = 0.0,
-                   offset: float = 0.0) -> SignalSample:
+def step_reference(t: ArrayLike, amplitude: Value = 1.0, time: Value = 0.0,
+                   offset: Value = 0.0) -> SignalSample:
     """q_d = offset + amplitude·[t ≥ time]; q̇_d = q̈_d = 0 (the jump's impulse is dropped)."""
     ta = np.asarray(t, dtype=float)
     q = offset + amplitude * (ta >= time)
@@ -384,8 +384,8 @@ def step_reference(t: ArrayLike, amplitude: float = 1.0, time: float = 0.0,
     return _out(q, ta.ndim == 0), _out(zero, ta.ndim == 0), _out(zero, ta.ndim == 0)
 
 
-def ramp_reference(t: ArrayLike, slope: float = 1.0, start: float = 0.0,
-                   offset: float = 0.0) -> SignalSample:
+def ramp_reference(t: ArrayLike, slope: Value = 1.0, start: Value = 0.0,
+                   offset: Value = 0.0) -> SignalSample:
     """q_d = offset + slope·max(t − start, 0); q̇_d = slope after the start; q̈_d = 0."""
     ta = np.asarray(t, dtype=float)
     on = ta >= start
@@ -395,8 +395,8 @@ def ramp_reference(t: ArrayLike, slope: float = 1.0, start: float = 0.0,
     return _out(q, ta.ndim == 0), _out(qd, ta.ndim == 0), _out(zero, ta.ndim == 0)
 
 
-def sine_reference(t: ArrayLike, amplitude: float = 1.0, frequency: float = 1.0,
-                   phase: float = 0.0, offset: float = 0.0) -> SignalSample:
+def sine_reference(t: ArrayLike, amplitude: Value = 1.0, frequency: Value = 1.0,
+                   phase: Value = 0.0, offset: Value = 0.0) -> SignalSample:
     """q_d = offset + A sin(ωt + φ) with ω in rad/s, and its two derivatives."""
     ta = np.asarray(t, dtype=float)
     arg = frequency * ta + phase

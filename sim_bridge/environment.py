@@ -8,7 +8,7 @@ applied as an external force on the tool body, so MuJoCo's own F/T sensor measur
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -40,6 +40,8 @@ class LoadTorque:
 
     torques: np.ndarray
     start_time: float = 0.0
+    _opposing: np.ndarray = field(init=False, repr=False, compare=False)
+    _zero: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, '_opposing', -np.asarray(self.torques, dtype=float))

@@ -221,11 +221,12 @@ class Plant:
         data.qfrc_applied[self._output_dof] = self.load.opposing(data.time)
 
     def _push_wall(self) -> None:
-        data, site = self.data, self._tool_site
+        data, site, wall = self.data, self._tool_site, self.wall
+        assert wall is not None  # only called with a wall
         velocity = np.zeros(6)
         mujoco.mj_objectVelocity(self.model, data, mujoco.mjtObj.mjOBJ_SITE, site, velocity, 0)
         point = data.site_xpos[site]
-        force = self.wall.force_on_tool(point, velocity[3:])
+        force = wall.force_on_tool(point, velocity[3:])
         lever = point - data.xipos[self._tool_body]
         data.xfrc_applied[self._tool_body, :3] = force
         data.xfrc_applied[self._tool_body, 3:] = np.cross(lever, force)

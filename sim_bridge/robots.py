@@ -96,7 +96,8 @@ def describe(name: str, model: mujoco.MjModel, mjcf: str, overrides: Mapping[str
              stiffness: float) -> RobotDescription:
     """The pure-data view of a compiled robot."""
     obj = mujoco.mjtObj
-    motors, motor_joints, reflected = [], [], {}
+    motors, motor_joints = [], []
+    reflected: dict[str, float] = {}
     for actuator in range(model.nu):
         params = motor_params_from_model(model, actuator,
                                          float(overrides.get('current_limit', 0.0)),
@@ -120,7 +121,8 @@ def describe(name: str, model: mujoco.MjModel, mjcf: str, overrides: Mapping[str
         motor_joint_names=tuple(motor_joints),
         measured_names=tuple(motor_joints) + tuple(load_joints),
         motors=tuple(motors), reflected_rotor_inertia=reflected,
-        gravity=tuple(float(g) for g in model.opt.gravity), has_ft_sensor=has_ft,
+        gravity=(float(model.opt.gravity[0]), float(model.opt.gravity[1]),
+                 float(model.opt.gravity[2])), has_ft_sensor=has_ft,
         ft_frame=FT_SITE, spring_stiffness=stiffness,
         joint_damping={mujoco.mj_id2name(model, obj.mjOBJ_JOINT, j):
                        float(model.dof_damping[model.jnt_dofadr[j]]) for j in range(model.njnt)})

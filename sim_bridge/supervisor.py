@@ -75,7 +75,7 @@ class Supervisor:
 
     def check_waiting(self, now: float, sim_time: float, waiting: bool, logger: Any) -> None:
         """Say once that the simulation is paused for want of a command."""
-        if not waiting or self._waiting_since is None:
+        if not waiting or self._first_wait is None:
             return
         if now - self._first_wait > max(self.timeout, 1.0) and not self._said_waiting:
             logger.warn(f'lockstep: waiting for a command on motor_voltage (sim paused at '

@@ -134,6 +134,7 @@ class JointPID(Controller):
                         k_i: float) -> None:
         """The loop around eqs 47-50, gains moved to the link side (x r^2): Routh, then sampled."""
         flex = self._flexible
+        assert flex is not None  # only called for a flexible joint
         A, B = analysis.flexible_joint_ss(*flex.arguments)
         B = B.reshape(-1, 1)
         r2 = flex.gear_ratio**2

@@ -77,8 +77,8 @@ class StateFeedbackController(Controller):
     def configure(self, values: Mapping[str, Any]) -> None:
         """Remember the poles; the gains are designed for the dt of the first tick."""
         self._poles = complex_poles(values['poles'], values['poles_imag'])
-        self._design_dt = None
-        self.observer = None
+        self._design_dt: float | None = None
+        self.observer: analysis.DiscreteObserver | None = None
         names = (self.robot.joint_names[0], self.robot.motor_joint_names[0])
         self._load_index, self._motor_index = (self.robot.measured_names.index(n)
                                                for n in names)
