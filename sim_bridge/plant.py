@@ -93,11 +93,10 @@ class Plant:
         self.encoders = Encoders(np.array(counts), np.array(gears), p['control_period'],
                                  p['velocity_filter_cutoff'], p['encoder_noise_counts'], self._rng)
         self._n_load = len(load_names)
-        self._ft = None
         self._ft_index = None
         if desc.has_ft_sensor:
-            self._ft = (self._sensor_adr('ft_force'), self._sensor_adr('ft_torque'))
-            self._ft_index = np.concatenate([np.arange(a, a + 3) for a in self._ft])
+            force, torque = self._sensor_adr('ft_force'), self._sensor_adr('ft_torque')
+            self._ft_index = np.r_[force:force + 3, torque:torque + 3]
             self._tool_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE,
                                                 desc.ft_frame)
             self._tool_body = int(self.model.site_bodyid[self._tool_site])
@@ -135,7 +134,7 @@ class Plant:
                                    if cutoff > 0 else 1.0)
         self.wall = None
         if p['wall.enabled']:
-            if self._ft is None:
+            if self._ft_index is None:
                 raise ConfigError(f'wall.enabled: robot {self.description.name!r} has no tool '
                                   'F/T site to touch a wall with')
             self.wall = Wall(p['wall.position'], p['wall.stiffness'], p['wall.damping'])

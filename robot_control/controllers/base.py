@@ -31,12 +31,15 @@ class Controller(ABC):
         values = self.PARAMETERS.resolve(dict(parameters or {}), robot.n_joints,
                                          where=self.NODE_NAME)
         self.check(values)
-        self.values = values
-        self._signal = ReferenceSignal(values)
         self.joint_index = np.array([robot.measured_names.index(n) for n in robot.joint_names])
         self.last_state: dict[str, np.ndarray] = {}
-        self.configure(values)
+        self._adopt(values)
         self.reset()
+
+    def _adopt(self, values: dict[str, Any]) -> None:
+        self.values = values
+        self._signal = ReferenceSignal(values)
+        self.configure(values)
 
     def configure(self, values: Mapping[str, Any]) -> None:
         """Prepare per-tick arrays from ``values`` (called at start and after each change)."""
@@ -44,14 +47,18 @@ class Controller(ABC):
     def check(self, values: Mapping[str, Any]) -> None:
         """Raise GainError when ``values`` break a rule beyond the declared ranges."""
 
-    def set_parameters(self, changes: Mapping[str, Any]) -> None:
-        """Validate ``changes`` with the rest of the set; apply all of them or none."""
+    def validated(self, changes: Mapping[str, Any]) -> dict[str, Any]:
+        """The whole set with ``changes`` applied, checked (ranges, then ``check``); the
+        running gains are not touched. Raises GainError naming the rule that failed."""
         candidate = self.PARAMETERS.update(self.values, changes, self.robot.n_joints)
         self.check(candidate)
+        return candidate
+
+    def set_parameters(self, changes: Mapping[str, Any]) -> None:
+        """Validate ``changes`` with the rest of the set; apply all of them or none."""
+        candidate = self.validated(changes)
         self.on_gains_changed(self.values, candidate)
-        self.values = candidate
-        self._signal = ReferenceSignal(candidate)
-        self.configure(candidate)
+        self._adopt(candidate)
 
     def on_gains_changed(self, old: Mapping[str, Any], new: Mapping[str, Any]) -> None:
         """Hook to keep the output continuous across a gain change (bumpless transfer)."""

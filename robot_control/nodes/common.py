@@ -68,8 +68,7 @@ def ros_default(spec: ParamSpec) -> Any:
     return spec.default
 
 
-def declare_table(node: Node, table: ParamTable, overrides: Mapping[str, Any] | None = None
-                  ) -> dict[str, Any]:
+def declare_table(node: Node, table: ParamTable) -> dict[str, Any]:
     """Declare every spec; return the values the node was started with (flat names)."""
     values = {}
     for spec in table:

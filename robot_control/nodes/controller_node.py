@@ -59,10 +59,8 @@ class ControllerNode(Node):
         """Refuse (raise) unless the whole new set is valid; no side effects."""
         if self.controller is None:
             self.table.update(self.values, changes)
-            return
-        candidate = self.table.update(self.controller.values, changes,
-                                      self.controller.robot.n_joints)
-        self.controller.check(candidate)
+        else:
+            self.controller.validated(changes)
 
     def _apply(self, parameters: list[Parameter]) -> None:
         changes = changes_of(parameters)
