@@ -23,11 +23,13 @@ from table import Row
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'single_link_step.yaml'
 PROBE = ('import resource, sys; from robot_control.cli import main; code = main(sys.argv[1:]); '
-         'print("maxrss", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(code)')
+         'print("maxrss", max(resource.getrusage(who).ru_maxrss for who in '
+         '(resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))); sys.exit(code)')
 
 
 def measure(seconds: float, record: Path | None) -> tuple[float, float]:
-    """(wall seconds, peak memory MB) of one run in a fresh process."""
+    """(wall seconds, peak memory MB: the run's process or the bag writer's, the larger) of
+    one run in a fresh process."""
     command = [sys.executable, '-c', PROBE, 'run', str(CONFIG), '--duration', f'{seconds:g}']
     if record is not None:
         command += ['--record', str(record)]
@@ -57,16 +59,55 @@ def replay_rates(bag: Path) -> tuple[float, float, float]:
     return report.ticks, report.ticks / ours, report.ticks / bare
 
 
+def paired_tick_cost(ticks: int, folder: Path) -> tuple[float, float]:
+    """(plain, recorded) microseconds per tick of the runner's loop body, two copies of the
+    scenario stepped in turn in this process -- one recorded -- so that both see the machine
+    at the same moment: the cost of recording a tick without the drift between runs."""
+    from robot_control.runner import BagRecorder, build
+    from robot_control.scenario import load_scenario
+    scenario = load_scenario(CONFIG)
+    loops, recorders = [], []
+    for recorded in (False, True):
+        plant, controller = build(scenario)
+        robot, dt = plant.description, plant.parameters['control_period']
+        recorder = BagRecorder(folder / 'paired.mcap', scenario.controller_name,
+                               robot.has_ft_sensor, dt) if recorded else None
+        recorders.append(recorder)
+
+        def tick(plant=plant, controller=controller, robot=robot, dt=dt,
+                 recorder=recorder) -> None:
+            measurement = plant.measure()
+            reference = controller.reference(measurement.time)
+            command = controller.step(measurement, reference, dt)
+            plant.command(command)
+            if recorder is not None:
+                recorder.tick(measurement, robot.ft_frame, robot.joint_names,
+                              robot.motor_joint_names, reference, command,
+                              controller.last_state)
+            plant.step()
+        loops.append(tick)
+    spent = [0.0, 0.0]
+    clock = time.perf_counter
+    for _ in range(ticks):
+        for which, tick in enumerate(loops):
+            start = clock()
+            tick()
+            spent[which] += clock() - start
+    recorders[1].close()
+    return spent[0] / ticks * 1e6, spent[1] / ticks * 1e6
+
+
 def rows(quick: bool = False, durations: list[float] | None = None) -> list[Row]:
     durations = durations or ([10.0, 60.0] if quick else [10.0, 600.0])
     out, memory = [], []
     with tempfile.TemporaryDirectory() as folder:
         for seconds in durations:
             bag = Path(folder) / f'run{seconds:g}.mcap'
-            # alternated and the best of three on short runs, whose start-up (~3 s of
-            # imports) varies by a second between processes on a busy machine
+            # alternated, the best of five on short runs and of two on long ones: this
+            # machine's speed drifts by 10-30 % within minutes (other tenants), more than
+            # the overhead measured
             runs = [(measure(seconds, None), measure(seconds, bag))
-                    for _ in range(3 if seconds <= 60 else 1)]
+                    for _ in range(5 if seconds <= 60 else 2)]
             plain = min(p[0] for p, _ in runs)
             recorded = min(r[0] for _, r in runs)
             recorded_mb = max(r[1] for _, r in runs)
@@ -77,6 +118,10 @@ def rows(quick: bool = False, durations: list[float] | None = None) -> list[Row]
         out.append(Row('peak memory, recorded run', f'{durations[-1]:g} s vs {durations[0]:g} s',
                        f'{memory[-1]:.0f} MB', f'{memory[0]:.0f} MB', memory[0] / memory[-1],
                        '>= 0.83 (within 20 %)'))
+        plain_us, recorded_us = paired_tick_cost(5_000 if quick else 30_000, Path(folder))
+        out.append(Row('recording, one tick', 'paired in one process', f'{recorded_us:.1f} us',
+                       f'{plain_us:.1f} us unrecorded', plain_us / recorded_us,
+                       '>= 0.95 (<= 5 % overhead)'))
         ticks, ours, bare = replay_rates(Path(folder) / f'run{durations[0]:g}.mcap')
         out.append(Row('replay', f'{durations[0]:g} s bag, {ticks} ticks',
                        f'{ours:.0f} ticks/s', f'{bare:.0f} ticks/s (mcap read + decode)',

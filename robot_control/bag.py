@@ -35,11 +35,36 @@ RECORDER_PARAMETERS = table([
 
 
 def message_definition(msgtype: str) -> str:
-    """ros2msg text of ``msgtype`` (e.g. 'sensor_msgs/msg/JointState'), dependencies included."""
+    """ros2msg text of ``msgtype`` (e.g. 'sensor_msgs/msg/JointState'), dependencies included:
+    the package's own types from ``jazzy_definitions`` (generated from the store, which costs
+    ~0.25 s to import: more than a short recorded run), any other from the store itself."""
+    from robot_control.jazzy_definitions import DEFINITIONS
+    return DEFINITIONS.get(msgtype) or store_definition(msgtype)
+
+
+def store_definition(msgtype: str) -> str:
+    """ros2msg text of ``msgtype`` from the ``rosbags`` Jazzy type store."""
     from rosbags.typesys import Stores, get_typestore
     store = get_typestore(Stores.ROS2_JAZZY)
     text, _ = store.generate_msgdef(msgtype, ros_version=2)
     return text
+
+
+def definitions_module() -> str:
+    """The text of ``robot_control/jazzy_definitions.py``, generated from the type store for
+    the types the package writes (test_bag_schemas checks the file equals it)."""
+    from robot_control import messages
+    types = (messages.JOINT_STATE, messages.WRENCH_STAMPED, messages.JOINT_TRAJECTORY)
+    lines = ['"""ros2msg definitions of the message types robot_control writes, generated from '
+             'the\n``rosbags`` Jazzy type store by ``robot_control.bag.definitions_module`` -- '
+             'never edited by\nhand (test_bag_schemas regenerates and compares)."""', '',
+             'DEFINITIONS = {']
+    for msgtype in types:
+        lines.append(f'    {msgtype!r}: (')
+        for line in store_definition(msgtype).splitlines(keepends=True):
+            lines.append(f'        {line!r}')
+        lines.append('    ),')
+    return '\n'.join(lines + ['}', ''])
 
 
 class _ChunkFlushedFile:
@@ -49,10 +74,15 @@ class _ChunkFlushedFile:
     loses only the chunk being filled. The summary is written once, at close; a file without
     it is still read record by record (``read_bag``) and ``recover_bag`` completes it."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, resume_at: int | None = None) -> None:
+        """A new file, or with ``resume_at`` the existing one, written on from that offset."""
         self.closed = False
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-        self._position = 0
+        if resume_at is None:
+            self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            self._position = 0
+        else:
+            self._fd = os.open(path, os.O_WRONLY)
+            self._position = os.lseek(self._fd, resume_at, os.SEEK_SET)
 
     def write(self, data: Any) -> int:
         view = memoryview(data)

@@ -9,12 +9,15 @@ Message record in the order the graph publishes them -- is then one fixed-size r
 chunk of ticks is one numpy array. The file is written with ``mcap``'s record types: header,
 schemas and channels, then per chunk a Chunk (LZ4, CRC) and its MessageIndex records, and at
 close the summary (schemas, channels, statistics, chunk indexes, summary offsets) and footer,
-as ``mcap.writer.Writer.finish`` writes them. A crash loses at most the ticks not yet in a
-chunk; ``bag.read_bag`` reads such a file and ``bag.recover_bag`` completes it.
+as ``mcap.writer.Writer.finish`` writes them -- by a writer process, so that recording costs
+the loop only handing over the numbers. A crash loses at most the ticks not yet handed over;
+``bag.read_bag`` reads a file that ends without a summary and ``bag.recover_bag`` completes
+it.
 """
 
 from __future__ import annotations
 
+import os
 import struct
 import zlib
 from collections import defaultdict
@@ -27,7 +30,7 @@ import numpy as np
 from robot_control.bag import _ChunkFlushedFile, message_definition
 
 # what a crash can lose at most: one chunk, of this much sim time or this many bytes
-CHUNK_SECONDS = 0.1
+CHUNK_SECONDS = 0.25
 CHUNK_BYTES = 256 * 1024
 
 _MESSAGE_OPCODE = 0x05
@@ -39,17 +42,6 @@ _STAMP_SEC, _STAMP_NANOSEC = 0x3A5A5A5A, 0x3B5B5B5B
 def _marker(index: int) -> float:
     """A float64 no message value equals by accident, one per value slot."""
     return float.fromhex(f'0x1.{0x5a5a5a0000000 + index:013x}p+777')
-
-
-def _runs(offsets: np.ndarray) -> list[tuple[int, int]]:
-    """(first index, count) of each run of float64 offsets that follow one another."""
-    runs: list[tuple[int, int]] = []
-    for i, offset in enumerate(offsets):
-        if runs and offset == offsets[runs[-1][0]] + 8 * runs[-1][1]:
-            runs[-1] = (runs[-1][0], runs[-1][1] + 1)
-        else:
-            runs.append((i, 1))
-    return runs
 
 
 def _encoder(msgtype: str) -> Callable[[Any], bytes]:
@@ -119,9 +111,17 @@ class TickTopic:
 class TickBagWriter:
     """An MCAP bag (ROS 2 profile) written a chunk of ticks at a time, each tick one message
     on every topic, all stamped and logged at the tick's time; a chunk holds
-    ``CHUNK_SECONDS`` of ticks at ``period`` (at most ``CHUNK_BYTES``)."""
+    ``CHUNK_SECONDS`` of ticks at ``period`` (at most ``CHUNK_BYTES``).
 
-    def __init__(self, path: str | Path, topics: Sequence[TickTopic], period: float) -> None:
+    With ``in_process=False`` (the default) this process writes the header, schemas and
+    channels, and a writer process (``_WriterProcess``) builds, compresses and writes every
+    chunk and the summary, on another core: the loop that records only hands it the numbers.
+    A write error (a full disk) is raised by the next ``write_ticks`` or by ``close``. If
+    this process dies (kill -9), the writer still ends the bag with its summary; if both
+    die, the file ends without one (``bag.recover_bag``)."""
+
+    def __init__(self, path: str | Path, topics: Sequence[TickTopic], period: float,
+                 in_process: bool = False) -> None:
         from mcap.data_stream import RecordBuilder
         from mcap.records import Channel, Header, Schema
         from mcap.well_known import SchemaEncoding
@@ -157,18 +157,38 @@ class TickBagWriter:
         self._layout()
         self.chunk_ticks = max(1, min(int(round(CHUNK_SECONDS / period)),
                                       CHUNK_BYTES // self.tick_size))
+        self._process: _WriterProcess | None = None
+        if not in_process:
+            self._file.close()  # the writer process writes the rest
+            self._process = _WriterProcess(self)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """What the writer process needs: the layout and the summary so far, not the file."""
+        state = dict(self.__dict__)
+        for name in ('_file', '_process', '_records'):
+            state.pop(name, None)
+        state['_position'] = self._file.tell()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        from mcap.data_stream import RecordBuilder
+        position = state.pop('_position')
+        self.__dict__.update(state)
+        self._file = _ChunkFlushedFile(self.path, resume_at=position)
+        self._records = RecordBuilder()
+        self._process = None
 
     def _layout(self) -> None:
-        """One tick as a numpy record: the template of each Message record, with a field for
-        each variable part (sequence, log and publish time, stamp, each run of values)."""
+        """One tick as bytes: the template of each Message record in publishing order, and
+        where each variable byte goes -- first the float64 values (every topic's, in order),
+        then per message 7 uint32 words: sequence, log time, publish time (two words each),
+        stamp sec and nanosec."""
         template = bytearray()
-        names: list[str] = []
-        formats: list[Any] = []
-        offsets: list[int] = []
+        value_columns: list[np.ndarray] = []
+        meta_columns: list[np.ndarray] = []
         self.message_offsets = []
-        self._value_fields: list[list[tuple[str, int, int]]] = []  # (field, first, count)
-        column = 0
-        for j, (channel, item) in enumerate(zip(self._channels, self.topics)):
+        word = np.arange(4)
+        for channel, item in zip(self._channels, self.topics):
             message = item.message
             at = len(template)
             self.message_offsets.append(at)
@@ -177,53 +197,52 @@ class TickBagWriter:
                                     0, 0, 0)
             template += message.template
             body = at + _MESSAGE_HEADER
-            for field, offset, fmt in ((f'sequence{j}', at + 11, '<u4'),
-                                       (f'log{j}', at + 15, '<u8'),
-                                       (f'publish{j}', at + 23, '<u8'),
-                                       (f'stamp{j}', body + message.stamp_offset, ('<u4', 2))):
-                names.append(field)
-                offsets.append(offset)
-                formats.append(fmt)
-            fields = []
-            for run, (first, count) in enumerate(_runs(message.value_offsets)):
-                names.append(f'values{j}_{run}')
-                offsets.append(body + int(message.value_offsets[first]))
-                formats.append(('<f8', (count,)))
-                fields.append((names[-1], column + first, count))
-            self._value_fields.append(fields)
-            column += message.n_values
+            value_columns += [body + offset + np.arange(8) for offset in message.value_offsets]
+            stamp = body + message.stamp_offset
+            meta_columns += [at + 11 + word, at + 15 + word, at + 19 + word, at + 23 + word,
+                             at + 27 + word, stamp + word, stamp + 4 + word]
         self.tick_template = np.frombuffer(bytes(template), dtype=np.uint8)
         self.tick_size = len(template)
-        self.n_values = column
-        self._tick = np.dtype({'names': names, 'formats': formats, 'offsets': offsets,
-                               'itemsize': self.tick_size})
+        self.n_values = sum(item.message.n_values for item in self.topics)
+        self._columns = np.concatenate(value_columns + meta_columns).astype(np.intp)
 
     def write_ticks(self, times_ns: np.ndarray, values: np.ndarray) -> None:
         """Append ticks: ``times_ns`` (N,) int64, ``values`` (N, n_values) float64 -- every
         topic's values in order -- in chunks of at most ``chunk_ticks``."""
         for start in range(0, len(times_ns), self.chunk_ticks):
             stop = start + self.chunk_ticks
-            self._write_chunk(np.asarray(times_ns[start:stop], dtype=np.int64),
-                              np.asarray(values[start:stop], dtype=np.float64))
+            times = np.ascontiguousarray(times_ns[start:stop], dtype=np.int64)
+            block = np.ascontiguousarray(values[start:stop], dtype=np.float64)
+            if self._process is not None:
+                self._process.send(times, block)
+            else:
+                self._write_chunk(times, block)
+
+    def _records_of(self, times_ns: np.ndarray, values: np.ndarray) -> bytes:
+        """The Message records of ``len(times_ns)`` ticks: the tick template repeated, every
+        variable byte put in place by one indexed assignment."""
+        n, m = len(times_ns), len(self.topics)
+        words = np.empty((n, 7), dtype='<u4')
+        words[:, 0] = self._sequence + 1 + np.arange(n, dtype=np.int64) * m
+        words[:, 1:3] = words[:, 3:5] = times_ns.astype('<u8').view('<u4').reshape(n, 2)
+        sec, nanosec = np.divmod(times_ns, 1_000_000_000)
+        words[:, 5], words[:, 6] = sec, nanosec
+        meta = np.repeat(words[:, None, :], m, axis=1)
+        meta[:, :, 0] += np.arange(m, dtype=np.uint32)
+        self._sequence += n * m
+        variable = np.concatenate([np.ascontiguousarray(values, dtype='<f8').view(np.uint8),
+                                   meta.reshape(n, 7 * m).view(np.uint8)], axis=1)
+        ticks = np.tile(self.tick_template, (n, 1))
+        ticks[:, self._columns] = variable
+        return ticks.tobytes()
 
     def _write_chunk(self, times_ns: np.ndarray, values: np.ndarray) -> None:
         import lz4.frame
         from mcap.records import Chunk, ChunkIndex
-        n, m = len(times_ns), len(self.topics)
+        n = len(times_ns)
         if n == 0:
             return
-        ticks = np.tile(self.tick_template, n).view(self._tick)
-        sec, nanosec = np.divmod(times_ns, 1_000_000_000)
-        sequence = self._sequence + 1 + np.arange(n, dtype=np.int64) * m
-        self._sequence += n * m
-        for j, fields in enumerate(self._value_fields):
-            ticks[f'sequence{j}'] = sequence + j
-            ticks[f'log{j}'] = ticks[f'publish{j}'] = times_ns
-            stamp = ticks[f'stamp{j}']
-            stamp[:, 0], stamp[:, 1] = sec.astype(np.int32).view(np.uint32), nanosec
-            for field, first, count in fields:
-                ticks[field] = values[:, first:first + count]
-        data = ticks.tobytes()
+        data = self._records_of(times_ns, values)
         compressed = lz4.frame.compress(data)
         chunk = Chunk(compression='lz4', data=compressed,
                       message_start_time=int(times_ns[0]), message_end_time=int(times_ns[-1]),
@@ -236,9 +255,10 @@ class TickBagWriter:
         offsets = {}
         indexes = bytearray()
         ticks_at = np.arange(n, dtype=np.uint64) * np.uint64(self.tick_size)
+        entries = np.empty((n, 2), dtype='<u8')
+        entries[:, 0] = times_ns
         for channel, message_at in zip(self._channels, self.message_offsets):
-            entries = np.empty((n, 2), dtype='<u8')
-            entries[:, 0], entries[:, 1] = times_ns, ticks_at + np.uint64(message_at)
+            entries[:, 1] = ticks_at + np.uint64(message_at)
             offsets[channel.id] = index_start + len(indexes)
             indexes += struct.pack('<BQHI', _MESSAGE_INDEX_OPCODE, 2 + 4 + 16 * n, channel.id,
                                    16 * n)
@@ -260,6 +280,9 @@ class TickBagWriter:
         if self.closed:
             return
         self.closed = True
+        if self._process is not None:
+            self._process.finish()
+            return
         try:
             self._finish()
         finally:
@@ -299,3 +322,127 @@ class TickBagWriter:
                summary_crc=crc).write(self._records)
         self._file.write(self._records.end())
         self._file.write(b'\x89MCAP0\r\n')
+
+
+class _WriterProcess:
+    """The process that writes a ``TickBagWriter``'s chunks and summary: a fresh Python
+    (``serve``) fed over a pipe -- first the pickled writer, then per chunk its times and
+    values -- that answers on another pipe only with a write error (errno and text). It ends
+    the bag when told to, or when the pipe closes because this process died. It ignores
+    Ctrl-C (it gets the terminal's SIGINT too) and finishes on the closed pipe instead."""
+
+    _HEADER = struct.Struct('<qq')  # ticks in the chunk (0: finish), bytes that follow
+
+    def __init__(self, writer: TickBagWriter) -> None:
+        import pickle
+        import subprocess
+        import sys
+        self._error: OSError | None = None
+        self._reported = False
+        package_root = str(Path(__file__).resolve().parents[1])  # this copy of the package
+        self.child = subprocess.Popen(
+            [sys.executable, '-c', f'import sys; sys.path.insert(0, {package_root!r}); '
+             'from robot_control.bag_blocks import serve; serve()'],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0)
+        assert self.child.stdin is not None and self.child.stdout is not None
+        self._pipe = self.child.stdin.fileno()
+        self._answers = self.child.stdout.fileno()
+        os.set_blocking(self._answers, False)
+        try:  # room for a few chunks while the writer starts (Linux: F_SETPIPE_SZ)
+            import fcntl
+            fcntl.fcntl(self._pipe, 1031, 1 << 20)
+        except (ImportError, OSError):
+            pass
+        state = pickle.dumps(writer, protocol=pickle.HIGHEST_PROTOCOL)
+        self._write(self._HEADER.pack(-1, len(state)) + state)
+
+    def _write(self, *parts: Any) -> None:
+        for part in parts:
+            view = memoryview(part).cast('B')
+            while view:
+                view = view[os.write(self._pipe, view):]
+
+    def _check(self) -> None:
+        """Raise the writer's error once, as the OSError it met."""
+        if self._error is None:
+            try:
+                answer = os.read(self._answers, 4096)
+            except BlockingIOError:
+                return
+            if answer:
+                number, _, text = answer.decode().partition(' ')
+                self._error = OSError(int(number), text.strip())
+        if self._error is not None and not self._reported:
+            self._reported = True
+            raise self._error
+
+    def send(self, times_ns: np.ndarray, values: np.ndarray) -> None:
+        """One chunk's ticks to the writer."""
+        self._check()
+        self._write(self._HEADER.pack(len(times_ns), times_ns.nbytes + values.nbytes),
+                    times_ns, values)
+
+    def finish(self) -> None:
+        """Tell the writer to end the bag, wait for it, and raise an error it met."""
+        try:
+            self._write(self._HEADER.pack(0, 0))
+        except BrokenPipeError:
+            pass
+        finally:
+            assert self.child.stdin is not None
+            self.child.stdin.close()
+            code = self.child.wait()
+        os.set_blocking(self._answers, True)
+        self._check()
+        if code != 0 and not self._reported:
+            raise OSError(f'the bag writer process ended with exit code {code}')
+
+
+def serve() -> None:
+    """The writer process's main (see ``_WriterProcess``)."""
+    import pickle
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    answers = os.dup(1)  # the answer pipe, only for answers: stray prints go to stderr
+    os.dup2(2, 1)
+
+    def answer(error: OSError) -> None:
+        os.write(answers, f'{error.errno} {error.strerror}\n'.encode())
+
+    def read(size: int) -> bytes | None:
+        data = bytearray()
+        while len(data) < size:
+            part = os.read(0, size - len(data))
+            if not part:
+                return None
+            data += part
+        return bytes(data)
+    header = _WriterProcess._HEADER
+    first = read(header.size)
+    if first is None:
+        return
+    writer: TickBagWriter = pickle.loads(read(header.unpack(first)[1]) or b'')
+    error: OSError | None = None
+    while (head := read(header.size)) is not None:
+        ticks, size = header.unpack(head)
+        if ticks == 0:
+            break
+        payload = read(size)
+        if payload is None:
+            break  # the other process died mid-chunk: that chunk is lost
+        if error is None:
+            data = np.frombuffer(payload, dtype=np.uint8)
+            times = data[:8 * ticks].view(np.int64)
+            values = data[8 * ticks:].view(np.float64).reshape(ticks, -1)
+            try:
+                writer._write_chunk(times, values)
+            except OSError as failed:
+                error = failed
+                answer(failed)
+    try:
+        writer._finish()
+    except OSError as failed:
+        if error is None:
+            answer(failed)
+    finally:
+        writer._file.close()

@@ -49,6 +49,12 @@ def nanoseconds(time: float) -> int:
     return int(round(time * 1e9))
 
 
+def nanoseconds_array(times: Sequence[float]) -> np.ndarray:
+    """``nanoseconds`` of many times at once (int64): numpy's rint rounds half to even, as
+    Python's round does."""
+    return np.rint(np.asarray(times, dtype=float) * 1e9).astype(np.int64)
+
+
 def stamp(time: float) -> dict[str, int]:
     """builtin_interfaces/Time."""
     sec, nanosec = divmod(nanoseconds(time), 1_000_000_000)

@@ -59,8 +59,9 @@ class RunLog:
 
 class BagRecorder:
     """Writes the topics the ROS graph carries, stamped with sim time, a chunk of ticks at a
-    time (``bag_blocks``): per tick one copy of its numbers into a block, so recording costs
-    the loop little; a crash loses at most the ticks of the block being filled."""
+    time (``bag_blocks``). A tick costs one copy of its numbers (the bytes of its arrays,
+    joined); the chunk is built, compressed and written by the bag's writer process. A crash
+    loses at most the ticks of the chunk being filled."""
 
     def __init__(self, path: str | Path, controller: str, has_wrench: bool,
                  period: float) -> None:
@@ -71,9 +72,11 @@ class BagRecorder:
         self.source = f'/{controller}'
         self.has_wrench = has_wrench
         self.bag: TickBagWriter | None = None
-        self._times = np.zeros(0, dtype=np.int64)
-        self._rows = np.zeros((0, 0))
-        self._filled = 0
+        self._times: list[float] = []
+        self._rows: list[bytes] = []  # each tick's values, until its chunk is written
+        self._last: tuple[Any, ...] = ()  # the last tick's arrays
+        self._row_bytes = 0
+        self._chunk_ticks = 1
         # the file exists (and is checked writable) from the start, as a run's output
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).touch()
@@ -104,34 +107,55 @@ class BagRecorder:
              motor_names: tuple[str, ...], reference: Any, command: np.ndarray,
              state: Mapping[str, np.ndarray]) -> None:
         """Record one tick (the first one fixes every topic's message shape)."""
+        m = measurement
         if self.bag is None:
-            messages = self._messages(measurement, frame, joint_names, motor_names,
-                                      reference, command, state)
-            self.bag = TickBagWriter(self.path, [
-                TickTopic(topic, FixedShapeMessage(msgtype, message))
-                for topic, msgtype, message in messages], self.period)
-            self._times = np.zeros(self.bag.chunk_ticks, dtype=np.int64)
-            self._rows = np.zeros((self.bag.chunk_ticks, self.bag.n_values))
-        parts = [measurement.voltage, measurement.position, measurement.velocity,
-                 measurement.effort, reference.position, reference.velocity,
-                 reference.acceleration, *state.values(), command]
+            self._start(self._messages(m, frame, joint_names, motor_names, reference,
+                                       command, state))
+        parts = (m.voltage, m.position, m.velocity, m.effort, reference.position,
+                 reference.velocity, reference.acceleration, *state.values(), command)
         if self.has_wrench:
-            parts.insert(0, measurement.wrench)
+            parts = (m.wrench, *parts)
         try:
-            np.concatenate(parts, out=self._rows[self._filled], casting='unsafe')
-        except ValueError as error:
-            raise RuntimeError(f'recording: the messages changed shape at '
-                               f't={measurement.time:.6f} s ({error})') from None
-        self._times[self._filled] = msgs.nanoseconds(measurement.time)
-        self._filled += 1
-        if self._filled == len(self._times):
+            row = b''.join(parts)  # the arrays' own bytes: contiguous float64, as a rule
+        except (BufferError, TypeError):  # an array that is not contiguous
+            row = b''
+        if len(row) != self._row_bytes:
+            row = self._converted(parts, m.time)
+        self._rows.append(row)
+        self._times.append(m.time)
+        self._last = parts
+        if len(self._rows) == self._chunk_ticks:
             self.flush()
+
+    def _start(self, messages: list[tuple[str, str, dict[str, Any]]]) -> None:
+        self.bag = TickBagWriter(self.path, [
+            TickTopic(topic, FixedShapeMessage(msgtype, message))
+            for topic, msgtype, message in messages], self.period)
+        self._row_bytes = 8 * self.bag.n_values
+        self._chunk_ticks = self.bag.chunk_ticks
+
+    def _converted(self, parts: tuple[Any, ...], time: float) -> bytes:
+        """A tick's values as float64 bytes when an array is not contiguous float64; a tick
+        of another length is an error, never a shifted row."""
+        row = np.concatenate([np.asarray(p, dtype=float).ravel() for p in parts])
+        if row.size * 8 != self._row_bytes:
+            raise RuntimeError(f'recording: the messages changed shape at t={time:.6f} s '
+                               f'({row.size} values, the first tick had '
+                               f'{self._row_bytes // 8})')
+        return row.tobytes()
 
     def flush(self) -> None:
         """Write the ticks held so far as one chunk."""
-        if self.bag is not None and self._filled:
-            filled, self._filled = self._filled, 0
-            self.bag.write_ticks(self._times[:filled], self._rows[:filled])
+        if self.bag is None or not self._rows:
+            return
+        rows, times = self._rows, self._times
+        self._rows, self._times = [], []
+        if any(getattr(part, 'dtype', np.float64) != np.float64 for part in self._last):
+            # an int64 array has float64's size: its bytes would pass as wrong numbers
+            # (the plant and the controllers give float64; checked once a chunk)
+            rows[-1] = self._converted(self._last, times[-1])
+        values = np.frombuffer(b''.join(rows), dtype=np.float64).reshape(len(rows), -1)
+        self.bag.write_ticks(msgs.nanoseconds_array(times), values)
 
     def close(self) -> None:
         """Finish the bag."""

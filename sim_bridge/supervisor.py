@@ -150,6 +150,6 @@ class Supervisor:
                 'estop': str(self.estopped).lower(),
                 'rejected_commands': str(plant.rejected_commands),
                 'rejections': ', '.join(f'{k}: {v}' for k, v in self.rejections.items()),
-                'overrun_percent': f'{overrun:.2f}',
+                'overruns': str(self.overruns), 'overrun_percent': f'{overrun:.2f}',
                 'longest_overrun_run': str(self.longest_overrun_run),
                 'worst_lateness_ms': f'{self.worst_lateness * 1e3:.3f}', **self.jitter_ms()}

@@ -108,11 +108,37 @@ def test_a_shape_change_mid_run_is_an_error_not_a_wrong_bag(tmp_path):
                               np.zeros(1), None)
     reference = ReferenceSample(np.zeros(1), np.zeros(1), np.zeros(1))
     recorder.tick(measurement, '', ('j',), ('j',), reference, np.zeros(1), {'e': np.zeros(1)})
-    with pytest.raises(RuntimeError, match='changed shape at t=0.000000'):
-        recorder.tick(measurement, '', ('j',), ('j',), reference, np.zeros(1),
-                      {'e': np.zeros(2)})
+    later = Measurement(0.001, *vars_of(measurement)[1:])
+    with pytest.raises(RuntimeError, match='changed shape at t=0.001000'):
+        recorder.tick(later, '', ('j',), ('j',), reference, np.zeros(1), {'e': np.zeros(2)})
     recorder.close()
     assert len(read_bag(tmp_path / 'x.mcap').topic(msgs.TOPIC_JOINT_STATES)) == 1
+
+
+def vars_of(measurement: Measurement) -> list:
+    return [getattr(measurement, name) for name in Measurement.__slots__]
+
+
+@pytest.mark.parametrize('kind', ['float32', 'strided', 'int64'])
+def test_arrays_of_another_type_or_layout_are_recorded_as_their_values(tmp_path, kind):
+    from robot_control.runner import BagRecorder
+    recorder = BagRecorder(tmp_path / 'x.mcap', 'c', False, 0.001)
+    reference = ReferenceSample(np.zeros(1), np.zeros(1), np.zeros(1))
+    odd = {'float32': np.array([1.5, 2.5], dtype=np.float32),
+           'strided': np.array([1.5, 0.0, 2.5])[::2],
+           'int64': np.array([3, 4])}[kind]
+    for k in range(3):
+        measurement = Measurement(k * 0.001, ('j',), np.full(1, k * 1.0), np.zeros(1),
+                                  np.zeros(1), np.zeros(1), np.zeros(1), None)
+        recorder.tick(measurement, '', ('j',), ('j',), reference, np.zeros(1),
+                      {'e': odd if k == 2 else np.array([1.5, 2.5])})
+    recorder.close()
+    states = read_bag(tmp_path / 'x.mcap').topic('/c/state')
+    expected = [1.5, 2.5] if kind != 'int64' else [3.0, 4.0]
+    assert [list(m.message.position) for m in states] == [[1.5, 2.5]] * 2 + [expected]
+    positions = [m.message.position[0] for m in read_bag(tmp_path / 'x.mcap')
+                 .topic(msgs.TOPIC_JOINT_STATES)]
+    assert positions == [0.0, 1.0, 2.0]
 
 
 @pytest.mark.parametrize('name', ['two_link_wall', 'two_link_task_circle',
@@ -128,3 +154,17 @@ def test_a_recorded_run_holds_every_tick_of_every_topic(tmp_path, name):
         assert len(stamps) == ticks and stamps == sorted(stamps), topic
     states = contents.topic(msgs.TOPIC_JOINT_STATES)
     assert np.array_equal([m.message.position for m in states], log.position)
+
+
+def test_the_writer_process_writes_the_bytes_this_process_would(tmp_path):
+    topics = [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in _samples()]
+    bags = []
+    for in_process in (True, False):
+        writer = TickBagWriter(tmp_path / f'{in_process}.mcap', topics, period=0.001,
+                               in_process=in_process)
+        n = 2 * writer.chunk_ticks + 3
+        values = np.random.default_rng(5).normal(size=(n, writer.n_values))
+        writer.write_ticks(np.arange(n, dtype=np.int64) * 1_000_000, values)
+        writer.close()
+        bags.append((tmp_path / f'{in_process}.mcap').read_bytes())
+    assert bags[0] == bags[1] and len(bags[0]) > 10_000

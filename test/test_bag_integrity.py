@@ -1,6 +1,7 @@
 """Bags at any length and after any accident: linear-time writing, a crash leaves a readable
 file that `robot-control bag recover` completes, corrupt chunks are named (no ROS needed)."""
 
+import os
 import signal
 import subprocess
 import sys
@@ -10,6 +11,7 @@ import numpy as np
 
 from robot_control import messages as msgs
 from robot_control.bag import read_bag, recover_bag
+from robot_control.bag_blocks import CHUNK_SECONDS
 from robot_control.cli import main
 from robot_control.replay import replay
 from robot_control.runner import run
@@ -33,7 +35,8 @@ def test_a_bag_without_its_summary_is_read_and_recovered(tmp_path, capsys):
     crashed.write_bytes(data[:summary_start])
     partial = read_bag(crashed)
     assert not partial.summary
-    assert len(partial.topic(msgs.TOPIC_JOINT_STATES)) >= 500 - 100  # one chunk: 0.1 s
+    chunk = round(CHUNK_SECONDS / 0.001)  # the last chunk's ticks, at most
+    assert len(partial.topic(msgs.TOPIC_JOINT_STATES)) >= 500 - chunk
     fixed = tmp_path / 'fixed.mcap'
     assert main(['bag', 'recover', str(crashed), str(fixed)]) == 0
     assert 'recovered' in capsys.readouterr().out
@@ -43,12 +46,12 @@ def test_a_bag_without_its_summary_is_read_and_recovered(tmp_path, capsys):
         summary = make_reader(stream).get_summary()
     assert summary.statistics.message_count == sum(len(v) for v in recovered.messages.values())
     report = replay(fixed, STEP, tolerance=1e-12)
-    assert report.ok and report.ticks >= 400, report.lines()
+    assert report.ok and report.ticks >= 500 - chunk, report.lines()
 
 
 def test_a_corrupt_chunk_is_reported_with_the_time_it_covered(tmp_path, capsys):
     bag = tmp_path / 'run.mcap'
-    run(load_scenario(STEP), 0.5, record=bag)
+    run(load_scenario(STEP), 1.0, record=bag)  # four chunks
     from mcap.reader import make_reader
     with open(bag, 'rb') as stream:
         chunk = make_reader(stream).get_summary().chunk_indexes[2]
@@ -69,29 +72,58 @@ def test_a_corrupt_chunk_is_reported_with_the_time_it_covered(tmp_path, capsys):
     assert f'corrupt chunk, its messages dropped: t={chunk.message_start_time * 1e-9:.6f}' in out
 
 
-def test_kill_9_of_a_recording_run_loses_at_most_the_last_chunk(tmp_path):
-    bag = tmp_path / 'long.mcap'
+def _killed_recording(bag, group: bool) -> None:
+    """A 600 s recorded run, killed with SIGKILL once its bag holds a few chunks: the run's
+    process alone, or (``group``) with its bag writer process."""
     process = subprocess.Popen([sys.executable, '-m', 'robot_control.cli', 'run', str(STEP),
-                                '--duration', '600', '--record', str(bag)], cwd=REPO)
+                                '--duration', '600', '--record', str(bag)], cwd=REPO,
+                               start_new_session=True)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and (not bag.exists() or
                                               bag.stat().st_size < 200_000):
             time.sleep(0.1)
     finally:
-        process.send_signal(signal.SIGKILL)
+        if group:
+            os.killpg(process.pid, signal.SIGKILL)
+        else:
+            process.send_signal(signal.SIGKILL)
         process.wait(10)
-    size = bag.stat().st_size
-    contents = read_bag(bag)
-    assert not contents.summary and not contents.corrupt
+    assert bag.stat().st_size >= 200_000
+
+
+def _stamps_without_a_gap(contents) -> list[int]:
     stamps = [m.stamp_ns for m in contents.topic(msgs.TOPIC_JOINT_STATES)]
     assert stamps and np.all(np.diff(stamps) == 1_000_000)  # nothing lost in the middle
+    return stamps
+
+
+def test_kill_9_of_a_recording_run_leaves_a_complete_bag(tmp_path):
+    """The bag writer process sees the pipe close and ends the bag with its summary; only
+    the ticks not yet handed to it (at most a chunk) are lost."""
+    bag = tmp_path / 'long.mcap'
+    _killed_recording(bag, group=False)
+    deadline = time.monotonic() + 30  # the writer ends the bag on its own, just after
+    while time.monotonic() < deadline and not bag.read_bytes().endswith(b'\x89MCAP0\r\n'):
+        time.sleep(0.1)
+    contents = read_bag(bag)
+    assert contents.summary and not contents.truncated and not contents.corrupt
+    stamps = _stamps_without_a_gap(contents)
+    report = replay(bag, STEP, tolerance=1e-12)
+    assert report.ok and report.ticks == len(stamps), report.lines()
+
+
+def test_kill_9_of_the_run_and_its_writer_loses_at_most_the_last_chunk(tmp_path):
+    bag = tmp_path / 'long.mcap'
+    _killed_recording(bag, group=True)
+    contents = read_bag(bag)
+    assert not contents.summary and not contents.corrupt
+    stamps = _stamps_without_a_gap(contents)
     written, _ = recover_bag(bag, tmp_path / 'recovered.mcap')
     # 5 topics a tick on the single link; every tick in the file is whole but the last
     assert written >= 5 * len(stamps) - 5
     report = replay(tmp_path / 'recovered.mcap', STEP, tolerance=1e-12)
     assert report.ok and report.ticks >= len(stamps) - 1, report.lines()
-    assert size >= 200_000
 
 
 def test_a_full_disk_stops_the_recording_not_the_run(tmp_path):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import signal
-import time
 
 import numpy as np
 import pytest
@@ -148,7 +147,7 @@ def test_realtime_rate_and_watchdog_when_the_controller_dies(ros_graph):
     realtime = ('-p', 'mode:=realtime', '-p', 'control_period:=0.004', '-p',
                 'watchdog_timeout:=0.1')
     ros_graph.start('sim_bridge.node', *params('pid_step.yaml'), *realtime)
-    states = Collector(ros_graph, JointState, '/joint_states')
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
     applied = Collector(ros_graph, JointState, '/sim_bridge/applied_voltage', KEEP_ALL)
     commands = Collector(ros_graph, JointState, '/motor_voltage', KEEP_ALL)
     status = Collector(ros_graph, DiagnosticStatus, '/sim_bridge/status')
@@ -157,10 +156,7 @@ def test_realtime_rate_and_watchdog_when_the_controller_dies(ros_graph):
                                  label='controller')
     ros_graph.spin_until(lambda: applied.messages and abs(applied.messages[-1].effort[0]) > 1,
                          20, 'the controller to drive the motor')
-    count0, t0 = len(states.messages), time.monotonic()
-    ros_graph.spin_for(2.0)
-    rate = (len(states.messages) - count0) / (time.monotonic() - t0)
-    assert rate == pytest.approx(250.0, rel=0.1)
+    _paces_in_real_time(ros_graph, states, status, period=0.004)
     ros_graph.stop(controller, signal.SIGKILL)
     ros_graph.spin_until(lambda: applied.messages and applied.messages[-1].effort[0] == 0.0, 5,
                          'zero volts')
@@ -183,6 +179,40 @@ def test_realtime_rate_and_watchdog_when_the_controller_dies(ros_graph):
 
 def _stamp(message) -> float:
     return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+
+
+def _paces_in_real_time(ros_graph, states, status, period: float) -> None:
+    """Over 2 s of wall time, judged by the stamps (not by counting messages per wall second,
+    which a slow test process gets wrong): each tick advances sim time by exactly one period
+    (a gap is a whole number of periods: a message the test missed), sim time never runs
+    ahead of the wall clock, and it falls behind only by what sim_bridge counts as overruns
+    (at most its worst lateness each); without overruns, it keeps up within 10 %."""
+    def overruns() -> tuple[int, float]:
+        fields = status_fields(status.messages[-1])
+        return int(fields['overruns']), float(fields['worst_lateness_ms']) * 1e-3
+    before = len(status.messages)
+    ros_graph.spin_until(lambda: len(status.messages) > before, 5, 'a status')
+    overruns_before, _ = overruns()
+    first = len(states.messages)
+    ros_graph.spin_for(2.0)
+    last = len(states.messages)
+    before = len(status.messages)
+    ros_graph.spin_until(lambda: len(status.messages) > before, 5, 'a status')
+    overruns_after, worst_lateness = overruns()
+    stamps = np.array([_stamp(m) for m in states.messages[first:last]])
+    steps = np.diff(stamps) / period
+    assert len(stamps) > 100 and np.all(np.abs(steps - np.round(steps)) < 1e-6) \
+        and np.all(np.round(steps) >= 1), 'sim time advances by whole periods'
+    sim = stamps[-1] - stamps[0]
+    wall = states.times[last - 1] - states.times[first]
+    slack = 0.05  # the receive times' own jitter, on a loaded machine
+    assert sim <= wall + slack, f'sim time ran ahead of the wall clock: {sim} s in {wall} s'
+    overran = overruns_after - overruns_before
+    if overran == 0:
+        assert sim >= 0.9 * wall - slack, f'{sim} s of sim in {wall} s without an overrun'
+    else:
+        assert wall - sim <= overran * worst_lateness + slack, \
+            f'{wall - sim:.3f} s behind, {overran} overruns of at most {worst_lateness} s'
 
 
 def test_bad_commands_from_a_second_publisher_are_ignored_and_counted(ros_graph):

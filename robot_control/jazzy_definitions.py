@@ -1,0 +1,66 @@
+"""ros2msg definitions of the message types robot_control writes, generated from the
+``rosbags`` Jazzy type store by ``robot_control.bag.definitions_module`` -- never edited by
+hand (test_bag_schemas regenerates and compares)."""
+
+DEFINITIONS = {
+    'sensor_msgs/msg/JointState': (
+        'std_msgs/Header header\n'
+        'string[] name\n'
+        'float64[] position\n'
+        'float64[] velocity\n'
+        'float64[] effort\n'
+        '================================================================================\n'
+        'MSG: std_msgs/Header\n'
+        'builtin_interfaces/Time stamp\n'
+        'string frame_id\n'
+        '================================================================================\n'
+        'MSG: builtin_interfaces/Time\n'
+        'int32 sec\n'
+        'uint32 nanosec\n'
+    ),
+    'geometry_msgs/msg/WrenchStamped': (
+        'std_msgs/Header header\n'
+        'geometry_msgs/Wrench wrench\n'
+        '================================================================================\n'
+        'MSG: std_msgs/Header\n'
+        'builtin_interfaces/Time stamp\n'
+        'string frame_id\n'
+        '================================================================================\n'
+        'MSG: builtin_interfaces/Time\n'
+        'int32 sec\n'
+        'uint32 nanosec\n'
+        '================================================================================\n'
+        'MSG: geometry_msgs/Wrench\n'
+        'geometry_msgs/Vector3 force\n'
+        'geometry_msgs/Vector3 torque\n'
+        '================================================================================\n'
+        'MSG: geometry_msgs/Vector3\n'
+        'float64 x\n'
+        'float64 y\n'
+        'float64 z\n'
+    ),
+    'trajectory_msgs/msg/JointTrajectory': (
+        'std_msgs/Header header\n'
+        'string[] joint_names\n'
+        'trajectory_msgs/JointTrajectoryPoint[] points\n'
+        '================================================================================\n'
+        'MSG: std_msgs/Header\n'
+        'builtin_interfaces/Time stamp\n'
+        'string frame_id\n'
+        '================================================================================\n'
+        'MSG: builtin_interfaces/Time\n'
+        'int32 sec\n'
+        'uint32 nanosec\n'
+        '================================================================================\n'
+        'MSG: trajectory_msgs/JointTrajectoryPoint\n'
+        'float64[] positions\n'
+        'float64[] velocities\n'
+        'float64[] accelerations\n'
+        'float64[] effort\n'
+        'builtin_interfaces/Duration time_from_start\n'
+        '================================================================================\n'
+        'MSG: builtin_interfaces/Duration\n'
+        'int32 sec\n'
+        'uint32 nanosec\n'
+    ),
+}
