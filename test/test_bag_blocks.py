@@ -168,3 +168,10 @@ def test_the_writer_process_writes_the_bytes_this_process_would(tmp_path):
         writer.close()
         bags.append((tmp_path / f'{in_process}.mcap').read_bytes())
     assert bags[0] == bags[1] and len(bags[0]) > 10_000
+
+
+def test_stamps_of_a_chunk_are_the_stamps_of_each_tick():
+    rng = np.random.default_rng(11)
+    times = np.concatenate([np.arange(5000) * 0.001, rng.uniform(0, 700, 5000),
+                            (np.arange(100) + 0.5) * 1e-9])  # half-nanosecond ties
+    assert list(msgs.nanoseconds_array(list(times))) == [msgs.nanoseconds(t) for t in times]
