@@ -219,8 +219,9 @@ class TickBagWriter:
                 self._write_chunk(times, block)
 
     def _records_of(self, times_ns: np.ndarray, values: np.ndarray) -> bytes:
-        """The Message records of ``len(times_ns)`` ticks: the tick template repeated, every
-        variable byte put in place by one indexed assignment."""
+        """The Message records of ``len(times_ns)`` ticks (``values`` C-contiguous float64, as
+        ``write_ticks`` and ``serve`` give them): the tick template repeated, every variable
+        byte put in place by one indexed assignment."""
         n, m = len(times_ns), len(self.topics)
         words = np.empty((n, 7), dtype='<u4')
         words[:, 0] = self._sequence + 1 + np.arange(n, dtype=np.int64) * m
@@ -230,8 +231,8 @@ class TickBagWriter:
         meta = np.repeat(words[:, None, :], m, axis=1)
         meta[:, :, 0] += np.arange(m, dtype=np.uint32)
         self._sequence += n * m
-        variable = np.concatenate([np.ascontiguousarray(values, dtype='<f8').view(np.uint8),
-                                   meta.reshape(n, 7 * m).view(np.uint8)], axis=1)
+        variable = np.concatenate([values.view(np.uint8), meta.reshape(n, 7 * m).view(np.uint8)],
+                                  axis=1)
         ticks = np.tile(self.tick_template, (n, 1))
         ticks[:, self._columns] = variable
         return ticks.tobytes()
@@ -419,9 +420,10 @@ def serve() -> None:
         return bytes(data)
     header = _WriterProcess._HEADER
     first = read(header.size)
-    if first is None:
+    state = None if first is None else read(header.unpack(first)[1])
+    if state is None:  # the other process died before it handed the writer over
         return
-    writer: TickBagWriter = pickle.loads(read(header.unpack(first)[1]) or b'')
+    writer: TickBagWriter = pickle.loads(state)
     error: OSError | None = None
     while (head := read(header.size)) is not None:
         ticks, size = header.unpack(head)
@@ -440,9 +442,7 @@ def serve() -> None:
                 error = failed
                 answer(failed)
     try:
-        writer._finish()
+        writer.close()  # (in this process the writer has no writer process of its own)
     except OSError as failed:
         if error is None:
             answer(failed)
-    finally:
-        writer._file.close()
