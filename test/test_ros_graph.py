@@ -169,8 +169,7 @@ def test_realtime_rate_and_watchdog_when_the_controller_dies(ros_graph):
     ros_graph.spin_until(lambda: status.messages and
                          status_fields(status.messages[-1])['stale'] == 'true', 3, 'stale')
     assert 'watchdog: no command' in ros_graph.log('sim_bridge')
-    fields = status_fields(status.messages[-1])
-    assert float(fields['real_time_factor']) == pytest.approx(1.0, rel=0.1)
+    _paces_in_real_time(ros_graph, states, status, period=0.004)  # on, at zero volts
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'),
                     '-p', 'reference.amplitude:=[1.0]', label='controller2')
     ros_graph.spin_until(lambda: status_fields(status.messages[-1])['stale'] == 'false', 20,
