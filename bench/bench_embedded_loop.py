@@ -1,6 +1,6 @@
 """Embedded loop per tick vs a bare ``mj_step`` loop plus the bare numpy law, same run.
 
-    .venv/bin/python bench/bench_embedded_loop.py [--seconds 2]
+    .venv/bin/python bench/bench_embedded_loop.py [--quick]
 
 Per robot at 1 kHz control and a 1 ms physics step: microseconds per tick of the loop the
 runner runs (measure, reference, the controller's step, command, plant step) against the

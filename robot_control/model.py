@@ -106,6 +106,11 @@ class RobotDescription:
         """V_max per motor (read-only; asked for every tick)."""
         return _read_only([m.voltage_limit for m in self.motors])
 
+    @cached_property
+    def negative_voltage_limits(self) -> np.ndarray:
+        """-V_max per motor (read-only; the lower clamp, asked for every tick)."""
+        return _read_only((-self.voltage_limits).tolist())
+
 
 def _read_only(values: list[float]) -> np.ndarray:
     array = np.array(values)

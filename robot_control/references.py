@@ -47,21 +47,28 @@ class ReferenceSignal:
     def sample(self, time: float) -> ReferenceSample:
         """q_d, qd_d, qdd_d at ``time`` (exact derivatives); do not modify the arrays."""
         tau = time - self.start_time
-        if self.kind == 'constant' or tau < 0.0:
+        if tau < 0.0:
             return self._rest
-        if self.kind == 'step' or (self.kind == 'quintic' and tau >= self.duration):
+        return self._after_start(tau)
+
+    def _after_start(self, tau: float) -> ReferenceSample:
+        kind = self.kind
+        if kind == 'sine':  # the one that changes every tick: tested first
+            # sine_reference's law, on scalars first (math is cheaper than numpy for one value)
+            w = self.frequency
+            sine, cosine = math.sin(w * tau), math.cos(w * tau)
+            amplitude = self.amplitude
+            return ReferenceSample(self.offset + amplitude * sine, amplitude * (w * cosine),
+                                   amplitude * (-w * w * sine))
+        if kind == 'constant':
+            return self._rest
+        if kind == 'step' or (kind == 'quintic' and tau >= self.duration):
             return self._stepped
-        if self.kind == 'quintic':
+        if kind == 'quintic':
             qs, qds, qdds = polynomial_eval(self._quintic, tau)
             return ReferenceSample(qs[0], qds[0], qdds[0])
-        if self.kind == 'ramp':
-            return ReferenceSample(self.offset + self.amplitude * tau, self.amplitude,
-                                   self._zeros)
-        # sine_reference's law, on scalars first (math is cheaper than numpy for one value)
-        sine, cosine, w = math.sin(self.frequency * tau), math.cos(self.frequency * tau), \
-            self.frequency
-        return ReferenceSample(self.offset + self.amplitude * sine,
-                               self.amplitude * (w * cosine), self.amplitude * (-w * w * sine))
+        return ReferenceSample(self.offset + self.amplitude * tau, self.amplitude,  # ramp
+                               self._zeros)
 
 
 def sample_reference(values: Mapping[str, Any], time: float) -> ReferenceSample:

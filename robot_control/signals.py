@@ -8,6 +8,20 @@ from typing import Any
 import numpy as np
 
 
+def basic_index(index: Any) -> slice | np.ndarray:
+    """A slice for consecutive ascending indices, else the index array: basic indexing is
+    several times cheaper than an index array on these short vectors (a slice reads a view:
+    copy what must outlive the array it reads).
+
+    >>> basic_index([2, 3, 4]), basic_index([1, 0])
+    (slice(2, 5, None), array([1, 0]))
+    """
+    index = np.asarray(index, dtype=int)
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
+
+
 @dataclass(slots=True)
 class Measurement:
     """One sample of everything the hardware reports, at sim time ``time``.
@@ -35,9 +49,11 @@ class Measurement:
         return self.position[index], self.velocity[index]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class ReferenceSample:
-    """Desired joint positions, velocities and accelerations at one instant."""
+    """Desired joint positions, velocities and accelerations at one instant (made every
+    tick, so not frozen: a frozen dataclass costs three times as much to make; never modify
+    one, a signal may hand out the same sample again)."""
 
     position: np.ndarray
     velocity: np.ndarray

@@ -44,15 +44,18 @@ def motor_params_from_model(model: 'mujoco.MjModel', actuator: int, current_limi
     )
 
 
-def current_limited_voltage(voltage: np.ndarray, motor_speed: np.ndarray,
+def current_limited_voltage(voltage: np.ndarray, motor_speed: np.ndarray | None,
                             params: 'DriveArrays') -> np.ndarray:
     """The drive's limits: clamp to +-V_max, then to the window that keeps |i| <= I_max.
 
     In steady state i = (V - K_b w) / R, so V in [K_b w - R I_max, K_b w + R I_max] bounds the
-    current; with L / R = 0.1 ms the current settles inside one 1 ms step.
+    current; with L / R = 0.1 ms the current settles inside one 1 ms step. ``motor_speed``
+    is needed only when a motor has a current limit.
     """
-    applied = np.minimum(np.maximum(voltage, -params.voltage_limit), params.voltage_limit)
+    applied = np.minimum(np.maximum(voltage, params.negative_voltage_limit),
+                         params.voltage_limit)
     if params.any_current_limit:
+        assert motor_speed is not None
         emf = params.back_emf_constant * motor_speed
         low = np.where(params.limited, emf - params.current_span, -np.inf)
         high = np.where(params.limited, emf + params.current_span, np.inf)
@@ -68,13 +71,15 @@ class DriveArrays:
     current_limit: np.ndarray
     resistance: np.ndarray
     back_emf_constant: np.ndarray
-    # derived in __post_init__: which motors are limited, and R I_max
+    # derived in __post_init__: which motors are limited, R I_max and -V_max
     limited: np.ndarray = field(init=False)
     any_current_limit: bool = field(init=False)
     current_span: np.ndarray = field(init=False)
+    negative_voltage_limit: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         limited = self.current_limit > 0.0
+        object.__setattr__(self, 'negative_voltage_limit', -self.voltage_limit)
         object.__setattr__(self, 'limited', limited)
         object.__setattr__(self, 'any_current_limit', bool(limited.any()))
         object.__setattr__(self, 'current_span', self.resistance * self.current_limit)

@@ -16,7 +16,7 @@ import numpy as np
 
 from robot_control.errors import CommandError, ConfigError
 from robot_control.messages import stamped_seconds, torque_per_amp
-from robot_control.signals import Measurement
+from robot_control.signals import Measurement, basic_index
 from sim_bridge.environment import LoadTorque, Push, RailMass, Table, ToolEnvironment, Wall
 from sim_bridge.motors import DriveArrays, current_limited_voltage
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
@@ -27,6 +27,10 @@ _BADQPOS, _BADQVEL, _BADQACC = (int(mujoco.mjtWarning.mjWARN_BADQPOS),
                                 int(mujoco.mjtWarning.mjWARN_BADQVEL),
                                 int(mujoco.mjtWarning.mjWARN_BADQACC))
 RUNTIME_NAMES = tuple(s.name for s in SIM_BRIDGE_PARAMETERS if s.runtime)
+
+
+# MuJoCo's counters of a non-finite or huge qpos, qvel and qacc, as one basic index
+_BAD_STATE = basic_index(sorted((_BADQPOS, _BADQVEL, _BADQACC)))
 
 
 def validate_command(voltage: Any, names: Sequence[str]) -> np.ndarray:
@@ -91,8 +95,16 @@ class Plant:
         desc = self.description
         self._n = desc.n_joints
         self._drive = DriveArrays.from_params(list(desc.motors))
+        # the current limit depends on the motor speed: applied every substep
+        self._limit_per_substep = self.substeps > 1 and self._drive.any_current_limit
         self._torque_per_amp = torque_per_amp(desc.motors)
-        self._current_adr = self.model.actuator_actadr[:self._n].copy()
+        self._current_adr = basic_index(self.model.actuator_actadr[:self._n])
+        self._period = float(resolved['control_period'])
+        # views of the MjData arrays the loop reads and writes (mj_resetData keeps them)
+        data = self.data
+        self._qpos, self._qvel, self._act = data.qpos, data.qvel, data.act
+        self._ctrl = data.ctrl[:self._n]
+        self._warnings = data.warning.number
         self._bind_joints()
         self._bind_sensors()
         self.rejected_commands = 0
@@ -129,7 +141,7 @@ class Plant:
         self._ft_index = None
         if desc.has_ft_sensor:
             force, torque = self._sensor_adr('ft_force'), self._sensor_adr('ft_torque')
-            self._ft_index = np.r_[force:force + 3, torque:torque + 3]
+            self._ft_index = basic_index(np.r_[force:force + 3, torque:torque + 3])
             self._tool_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE,
                                                 desc.ft_frame)
             self._tool_body = int(self.model.site_bodyid[self._tool_site])
@@ -140,17 +152,18 @@ class Plant:
 
         def joint_id(name: str) -> int:
             return mujoco.mj_name2id(model, jnt, name)
-        self._output_dof = np.array([model.jnt_dofadr[joint_id(j)] for j in desc.joint_names])
-        self._output_qpos = np.array([model.jnt_qposadr[joint_id(j)] for j in desc.joint_names])
-        self._motor_qpos = np.array([model.jnt_qposadr[joint_id(j)]
-                                     for j in desc.motor_joint_names])
-        self._motor_dof = np.array([model.jnt_dofadr[joint_id(j)]
-                                    for j in desc.motor_joint_names])
+        self._output_dof = basic_index([model.jnt_dofadr[joint_id(j)] for j in desc.joint_names])
+        self._output_qpos = basic_index([model.jnt_qposadr[joint_id(j)]
+                                         for j in desc.joint_names])
+        motor_qpos = np.array([model.jnt_qposadr[joint_id(j)] for j in desc.motor_joint_names])
+        self._motor_qpos = basic_index(motor_qpos)
+        self._motor_dof = basic_index([model.jnt_dofadr[joint_id(j)]
+                                       for j in desc.motor_joint_names])
         self._gear = desc.gear_ratios
         load_joints = desc.measured_names[self._n:]
         # Encoder channels, declared by the MJCF sensors: motor shafts (r q), then link joints.
-        self._encoder_qpos = np.concatenate([self._motor_qpos, np.array(
-            [model.jnt_qposadr[joint_id(j)] for j in load_joints], dtype=int)]).astype(int)
+        self._encoder_qpos = basic_index(np.concatenate([motor_qpos, np.array(
+            [model.jnt_qposadr[joint_id(j)] for j in load_joints], dtype=int)]))
         self._encoder_scale = np.concatenate([self._gear, np.ones(len(load_joints))])
 
     def apply_runtime(self, values: Mapping[str, Any]) -> None:
@@ -231,6 +244,7 @@ class Plant:
             self.rail.contact_force = 0.0
         self._command = np.zeros(self._n)
         self._applied = np.zeros(self._n)
+        self._load_written: np.ndarray | None = None  # mj_resetData zeroed qfrc_applied
         self.fault = ''
         self._bad_state_warnings = self._state_warnings()
         self.reset_sensors()
@@ -238,8 +252,7 @@ class Plant:
     def _state_warnings(self) -> int:
         """How often MuJoCo has found a non-finite or huge (> 1e10) qpos, qvel or qacc: its
         own checks, which run in every mj_step."""
-        number = self.data.warning.number
-        return int(number[_BADQPOS] + number[_BADQVEL] + number[_BADQACC])
+        return sum(self._warnings[_BAD_STATE].tolist())
 
     def _check_divergence(self) -> None:
         """Latch a fault when the simulated state blew up: zero volts and no more steps until
@@ -266,7 +279,7 @@ class Plant:
         # What the declared encoder sensors measure (actuatorpos = r q, jointpos = q), at the
         # current time: MuJoCo's own sensordata is computed at the start of each step, so
         # after mj_step it describes t_k, not t_k+1.
-        return self.data.qpos[self._encoder_qpos] * self._encoder_scale
+        return self._qpos[self._encoder_qpos] * self._encoder_scale
 
     def command(self, voltage: Any) -> np.ndarray:
         """Set the voltage held from now on; bad input is counted and the last one is kept."""
@@ -295,11 +308,10 @@ class Plant:
 
     def _integrate(self) -> None:
         model, data = self.model, self.data
-        period_end = data.time + self.parameters['control_period']
+        period_end = data.time + self._period
         acting = bool(self.environments) and any(
             e.acts_during(data.time, period_end) for e in self.environments)
-        per_substep = (acting
-                       or (self.substeps > 1 and self._drive.any_current_limit)
+        per_substep = (acting or self._limit_per_substep
                        or data.time < self.load.start_time < period_end)
         if self._tool_force_set and not acting:
             # no environment acts this period (switched off, or a push that is over)
@@ -326,10 +338,14 @@ class Plant:
 
     def _apply_drive_and_load(self) -> None:
         data = self.data
-        motor_speed = self._gear * data.qvel[self._motor_dof]
+        motor_speed = self._gear * self._qvel[self._motor_dof] \
+            if self._drive.any_current_limit else None
         self._applied = current_limited_voltage(self._command, motor_speed, self._drive)
-        data.ctrl[:self._n] = self._applied
-        data.qfrc_applied[self._output_dof] = self.load.opposing(data.time)
+        self._ctrl[:] = self._applied
+        load = self.load.opposing(data.time)
+        if load is not self._load_written:  # the load's arrays are fixed: written on change
+            data.qfrc_applied[self._output_dof] = load
+            self._load_written = load
 
     def _apply_environment(self) -> None:
         """The active environments' forces on the tool, summed into its xfrc_applied for this
@@ -358,7 +374,7 @@ class Plant:
         """Sample the sensors at the current sim time."""
         data = self.data
         position, velocity = self.encoders.read(self._shaft_angles(), data.time)
-        current = data.act[self._current_adr]
+        current = self._act[self._current_adr].copy()
         if self.current_noise > 0.0:
             current = current + self._rng.normal(0.0, self.current_noise, current.shape)
         effort = self._torque_per_amp * current
@@ -367,7 +383,8 @@ class Plant:
         # MuJoCo's force/torque sensor gives the force the child (tool) body receives from its
         # parent; at rest that balances what the tool receives from the environment, so it
         # equals the force the robot exerts on the environment (F_e of eq 103).
-        wrench = data.sensordata[self._ft_index] if self._ft_index is not None else None
+        wrench = data.sensordata[self._ft_index].copy() if self._ft_index is not None \
+            else None
         # the time as a stamp carries it (integer ns), so a controller sees the very same float
         # here and behind ROS, where it reads the time from the header
         time = stamped_seconds(data.time)

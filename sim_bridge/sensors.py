@@ -29,6 +29,7 @@ class Encoders:
         self._last_counts = np.zeros_like(self.counts_per_rev)
         self._last_time = 0.0
         self._velocity = np.zeros_like(self.counts_per_rev)
+        self._scale_elapsed, self._scale = 0.0, self.radians_per_count  # per count per second
 
     def counts(self, shaft_angle: np.ndarray) -> np.ndarray:
         """Integer counts (as floats) for the true shaft angles, with jitter if configured."""
@@ -48,7 +49,10 @@ class Encoders:
         counts = self.counts(shaft_angle)
         elapsed = time - self._last_time
         if elapsed > 0.0:
-            raw = (counts - self._last_counts) * (self.radians_per_count / elapsed)
+            if elapsed != self._scale_elapsed:  # the same period, as a rule: divided once
+                self._scale_elapsed = elapsed
+                self._scale = self.radians_per_count / elapsed
+            raw = (counts - self._last_counts) * self._scale
             if self.smoothing == 1.0:
                 self._velocity = raw
             else:

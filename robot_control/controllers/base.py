@@ -17,7 +17,7 @@ import numpy as np
 from robot_control.model import RobotDescription
 from robot_control.params import ParamTable
 from robot_control.references import ReferenceSignal
-from robot_control.signals import Measurement, ReferenceSample
+from robot_control.signals import Measurement, ReferenceSample, basic_index
 
 
 _MEASURED = ('position', 'velocity', 'effort', 'voltage', 'wrench')
@@ -51,7 +51,8 @@ class Controller(ABC):
         values = self.PARAMETERS.resolve(dict(parameters or {}), robot.n_joints,
                                          where=self.NODE_NAME)
         self.check(values)
-        self.joint_index = np.array([robot.measured_names.index(n) for n in robot.joint_names])
+        self.joint_index = basic_index([robot.measured_names.index(n)
+                                        for n in robot.joint_names])
         self.last_state: dict[str, np.ndarray] = {}
         self.measurement_faults = 0  # ticks whose measurement was not finite
         self.fault = ''  # why the output is held or zero now ('' while measurements are fine)
@@ -105,7 +106,7 @@ class Controller(ABC):
         if not bad:
             self.fault, self._held_ticks = '', 0
             output = self.update(measurement, reference, dt)
-            self._last_good_output = np.array(output, dtype=float)
+            self._last_good_output = output  # (copied only when held)
             return output
         self.measurement_faults += 1
         self._held_ticks += 1
@@ -116,7 +117,7 @@ class Controller(ABC):
                       ('holding the last output' if holding else 'zero volts'))
         if holding:
             assert self._last_good_output is not None
-            return self._last_good_output.copy()
+            return np.array(self._last_good_output, dtype=float)
         return np.zeros(self.robot.n_joints)
 
     @abstractmethod
@@ -130,5 +131,6 @@ class Controller(ABC):
 
     def saturate(self, voltage: np.ndarray) -> np.ndarray:
         """Clip to the drives' +-V_max."""
-        limit = self.robot.voltage_limits
-        return np.minimum(np.maximum(voltage, -limit), limit)
+        robot = self.robot
+        return np.minimum(np.maximum(voltage, robot.negative_voltage_limits),
+                          robot.voltage_limits)

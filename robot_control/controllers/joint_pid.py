@@ -254,8 +254,7 @@ class JointPID(Controller):
                        if v['feedforward'] else np.zeros_like(error))
         torque = self.k_p * error + self.integral + self.k_d * self.derivative + feedforward
         voltage = torque / self.torque_per_volt
-        limit = self.robot.voltage_limits
-        applied = np.minimum(np.maximum(voltage, -limit), limit)
+        applied = self.saturate(voltage)
         saturated = applied != voltage
         overridden = self.overridden(measurement)
         before = self.integral

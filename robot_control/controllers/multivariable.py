@@ -107,8 +107,7 @@ class ModelBasedController(Controller):
     def volts(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """V = R u / (r K_m) per motor, saturated at +-V_max; (volts, saturated mask)."""
         wanted = u / self.input_per_volt
-        limit = self.robot.voltage_limits
-        applied = np.minimum(np.maximum(wanted, -limit), limit)
+        applied = self.saturate(wanted)
         return applied, applied != wanted
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, a_q: np.ndarray) -> np.ndarray:
