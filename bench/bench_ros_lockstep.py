@@ -4,9 +4,11 @@
 
 1. Lockstep: sim_bridge + joint_pd_controller in two processes; sim steps per wall second,
    printed beside the round trips per second of bench/pingpong.py (two bare rclpy
-   processes) measured in the same run, and the ratio (target >= 0.7).
-2. Realtime: sim_bridge paced at 1 kHz and 250 Hz with the controller attached; the
-   overrun percentage and real-time factor from ~/status.
+   processes) measured in the same run, and the ratio (target >= 0.6).
+2. Realtime: sim_bridge paced at 1 kHz, 500 Hz and 250 Hz with the controller and the
+   recorder attached; the overrun percentage, the longest run of overruns and the jitter
+   from ~/status, beside the share of bare ping-pong round trips slower than the period
+   (a tick cannot be on time when its round trip is not).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -24,7 +27,7 @@ LOG = open(os.environ.get('BENCH_LOG', os.devnull), 'a')  # BENCH_LOG=file keeps
 sys.path.insert(0, str(REPO / 'test'))
 
 from ros_harness import ROS_ENV  # noqa: E402
-from table import Row  # noqa: E402
+from table import Row, markdown  # noqa: E402
 
 
 def environment(domain: int) -> dict[str, str]:
@@ -48,19 +51,23 @@ def stop(processes: list[subprocess.Popen]) -> None:
             os.killpg(process.pid, signal.SIGKILL)
 
 
-def pingpong(seconds: float, domain: int) -> float:
+def pingpong(seconds: float, domain: int) -> tuple[float, dict[int, float]]:
+    """Round trips per second, and {rate [Hz]: % of round trips slower than its period}."""
     echo = start(['bench/pingpong.py', 'echo'], domain)
     try:
         result = subprocess.run([sys.executable, 'bench/pingpong.py', 'ping', str(seconds)],
                                 env=environment(domain), cwd=REPO, capture_output=True,
                                 text=True, timeout=60)
-        return float(result.stdout.strip())
+        rate, *slower = (float(v) for v in result.stdout.split())
+        return rate, dict(zip((250, 500, 1000), slower))
     finally:
         stop([echo])
 
 
-def graph_rate(seconds: float, domain: int, extra: list[str]) -> dict[str, float]:
-    """Start the graph; measure joint_states per wall second and read ~/status."""
+def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = False
+               ) -> dict[str, float]:
+    """Start the graph (and the recorder); measure joint_states per wall second and read
+    ~/status."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -70,6 +77,10 @@ def graph_rate(seconds: float, domain: int, extra: list[str]) -> dict[str, float
                         *extra], domain),
                  start(['-m', 'robot_control.nodes.joint_pd_controller', '--ros-args',
                         '--params-file', config], domain)]
+    if record:
+        bag = Path(tempfile.mkdtemp(prefix='bench_record_')) / 'realtime.mcap'
+        processes.append(start(['-m', 'robot_control.nodes.recorder', '--ros-args', '-p',
+                                f'output:={bag}'], domain))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node('bench', context=context)
@@ -95,6 +106,8 @@ def graph_rate(seconds: float, domain: int, extra: list[str]) -> dict[str, float
         return {'steps_per_second': (stamps[-1] - s0) / period / wall,
                 'sim_per_wall': (stamps[-1] - s0) / wall,
                 'overrun_percent': float(status.get('overrun_percent', 'nan')),
+                'longest_overrun_run': float(status.get('longest_overrun_run', 'nan')),
+                'jitter_p99_ms': float(status.get('jitter_p99_ms') or 'nan'),
                 'real_time_factor': float(status.get('real_time_factor', 'nan'))}
     finally:
         executor.shutdown()
@@ -103,48 +116,42 @@ def graph_rate(seconds: float, domain: int, extra: list[str]) -> dict[str, float
         stop(processes)
 
 
-def rows(quick: bool = False) -> list[Row]:
+def rows(quick: bool = False, seconds: float | None = None) -> list[Row]:
     """Lockstep vs ping-pong, and realtime overruns; a note where ROS 2 is absent."""
     import importlib.util
     if importlib.util.find_spec('rclpy') is None:
         return [Row('ROS lockstep and realtime', 'not run: no rclpy (source '
                     '/opt/ros/jazzy/setup.bash)', '', '', None)]
-    seconds = 3.0 if quick else 10.0
+    seconds = seconds or (3.0 if quick else 10.0)
     os.environ.update(ROS_ENV)
     domain = 150 + os.getpid() % 50
-    bare = pingpong(seconds, domain)
+    bare, slower = pingpong(seconds, domain)
     lockstep = graph_rate(seconds, domain + 1, [])
     out = [Row('ROS lockstep, two processes', 'single_link, joint_pd_controller',
                f'{lockstep["steps_per_second"]:.0f} steps/s',
                f'{bare:.0f} round trips/s (rclpy ping-pong)',
                lockstep['steps_per_second'] / bare, '>= 0.6 and >= 1000 steps/s')]
-    for rate in (1000, 250):
+    for rate in (1000, 500, 250):
         result = graph_rate(seconds, domain + 2, ['-p', 'mode:=realtime', '-p',
-                                                  f'control_period:={1.0 / rate}'])
-        out.append(Row('ROS realtime', f'{rate} Hz', f'{result["overrun_percent"]:.2f} % '
-                       f'overruns, RTF {result["real_time_factor"]:.3f}', '', None,
-                       '< 1 % at 250 Hz'))
+                                                  f'control_period:={1.0 / rate}'],
+                            record=True)
+        goal = ('< 1 %, no 20 in a row' if rate == 250 else
+                f'<= {slower[rate] + 2:.1f} % (bare share + 2)')
+        out.append(Row('ROS realtime, recorder on', f'{rate} Hz',
+                       f'{result["overrun_percent"]:.2f} % overruns (longest run '
+                       f'{result["longest_overrun_run"]:.0f}), jitter p99 '
+                       f'{result["jitter_p99_ms"]:.2f} ms',
+                       f'{slower[rate]:.2f} % of ping-pong round trips > {1e3 / rate:g} ms',
+                       None, goal))
     return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument('--seconds', type=float, default=5.0)
+    parser.add_argument('--seconds', type=float, default=5.0, help='wall seconds per case')
     args = parser.parse_args()
     os.environ.update(ROS_ENV)  # this process's own rclpy: loopback only, like the others
-    domain = 150 + os.getpid() % 50
-    bare = pingpong(args.seconds, domain)
-    lockstep = graph_rate(args.seconds, domain + 1, [])
-    print(f'bare rclpy ping-pong (2 processes):   {bare:8.0f} round trips/s')
-    print(f'lockstep sim_bridge + controller:     {lockstep["steps_per_second"]:8.0f} steps/s '
-          f'(sim {lockstep["sim_per_wall"]:.2f} s per wall s)  ratio '
-          f'{lockstep["steps_per_second"] / bare:.2f}')
-    for rate in (1000, 250):
-        period = 1.0 / rate
-        result = graph_rate(args.seconds, domain + 2, ['-p', 'mode:=realtime', '-p',
-                                                       f'control_period:={period}'])
-        print(f'realtime {rate:4d} Hz: overruns {result["overrun_percent"]:.2f} %, '
-              f'real-time factor {result["real_time_factor"]:.3f}')
+    print(markdown(rows(seconds=args.seconds)))
 
 
 if __name__ == '__main__':

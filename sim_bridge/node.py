@@ -28,16 +28,18 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
 from robot_control import messages as msgs
+from robot_control import wire
 from robot_control.errors import CommandError
 from robot_control.model import description_to_json
 from robot_control.nodes.common import (DISCOVERY_SETTLE, LATEST, PUBLISHED, QUIET_PUBLISHER,
-                                        STREAM, changes_of, declare_table, fill, spin_node,
+                                        STREAM, changes_of, declare_table, spin_node,
                                         validating)
 from sim_bridge.command_gate import ANSWER, REFUSE, CommandGate
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
@@ -45,6 +47,7 @@ from sim_bridge.plant import Plant
 from sim_bridge.supervisor import Supervisor
 
 REOFFER_AFTER = 0.5  # s of wall time without an answer before the measurement is re-sent
+REALTIME_SWITCH_INTERVAL = 2e-4  # s: the longest the pacing thread waits for the GIL
 # Commands: reliable, volatile, deep enough that a flood of stray messages does not push the
 # answer awaited out of the reader's queue.
 INBOX = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -85,10 +88,15 @@ class SimBridgeNode(Node):
         self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
         self.description_pub.publish(String(data=description_to_json(robot)))
         # spin_node's TickLoop waits on the commands alone (the executor does the rest)
-        self.tick_subscription = self.create_subscription(
-            JointState, 'motor_voltage', self._on_command, INBOX,
+        # (taken as CDR bytes and read by robot_control.wire: rclpy's message conversion
+        # costs more than the rest of a tick; the per-tick messages go out as bytes too)
+        self.tick_subscriptions = [self.create_subscription(
+            JointState, 'motor_voltage', self._on_command_bytes, INBOX, raw=True,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness,
-                                                       use_default_callbacks=False))
+                                                       use_default_callbacks=False))]
+        self._wire = {topic: wire.ShapedEncoder(msgtype) for topic, msgtype in (
+            ('wrench', msgs.WRENCH_STAMPED), ('applied', msgs.JOINT_STATE),
+            ('joint_states', msgs.JOINT_STATE))}
         self.create_service(Trigger, '~/reset', self._reset)
         self.create_service(SetBool, '~/pause', self._pause)
         self.create_service(Trigger, '~/step', self._single_step)
@@ -105,6 +113,10 @@ class SimBridgeNode(Node):
         self.get_logger().info(f'{robot.name}: {self.mode} at {1.0 / self.period:g} Hz, '
                                f'motors {", ".join(robot.motor_joint_names)}')
         if self.mode == 'realtime':
+            # The pacing thread, woken at its deadline, waits for the GIL until the spinning
+            # thread lets go of it: at the latest after Python's switch interval (5 ms by
+            # default, longer than a period at 250 Hz)
+            sys.setswitchinterval(min(sys.getswitchinterval(), REALTIME_SWITCH_INTERVAL))
             self._thread = threading.Thread(target=self._realtime_loop, daemon=True)
             self._thread.start()
         else:
@@ -130,7 +142,10 @@ class SimBridgeNode(Node):
             self._advance()  # the answer came while paused
 
     # -- commands ------------------------------------------------------------------------
-    def _on_command(self, message: JointState) -> None:
+    def _on_command_bytes(self, raw: bytes) -> None:
+        self._on_command(wire.read_joint_state(raw) or deserialize_message(raw, JointState))
+
+    def _on_command(self, message: Any) -> None:
         with self.lock:
             stamp = msgs.stamp_ns(message.header.stamp)
             source = message.header.frame_id
@@ -152,12 +167,12 @@ class SimBridgeNode(Node):
                 if not self.paused:
                     self._advance()
 
-    def _in_motor_order(self, message: JointState) -> list[float]:
+    def _in_motor_order(self, message: Any) -> Any:
         """The volts (``effort``) in motor order; ``name`` may reorder them."""
         motors = list(self.plant.joint_names)
         names = list(message.name)
         if not names or names == motors:
-            return list(message.effort)
+            return message.effort
         if sorted(names) != sorted(motors) or len(message.effort) != len(names):
             self.plant.rejected_commands += 1
             raise CommandError(f'motor_voltage names [{", ".join(names)}] are not the motors '
@@ -208,13 +223,18 @@ class SimBridgeNode(Node):
     def _publish_measurement(self) -> None:
         sample = self.plant.measure()
         robot = self.plant.description
-        messages = []
+        stamp, encoders = msgs.nanoseconds(sample.time), self._wire
+        messages: list[tuple[Any, bytes]] = []
         if self.wrench_pub is not None and sample.wrench is not None:
-            messages.append((self.wrench_pub, fill(WrenchStamped(), msgs.wrench_stamped(
-                sample.time, robot.ft_frame, sample.wrench))))
-        messages.append((self.applied_pub, fill(JointState(), msgs.voltages(
-            sample.time, robot.motor_joint_names, sample.voltage, self.source))))
-        messages.append((self.joint_pub, fill(JointState(), msgs.joint_state(sample))))
+            messages.append((self.wrench_pub, encoders['wrench'].encode(
+                None, stamp, (sample.wrench,),
+                lambda: msgs.wrench_stamped(sample.time, robot.ft_frame, sample.wrench))))
+        messages.append((self.applied_pub, encoders['applied'].encode(
+            None, stamp, (sample.voltage,), lambda: msgs.voltages(
+                sample.time, robot.motor_joint_names, sample.voltage, self.source))))
+        messages.append((self.joint_pub, encoders['joint_states'].encode(
+            None, stamp, (sample.position, sample.velocity, sample.effort),
+            lambda: msgs.joint_state(sample))))
         self.tick_messages = messages
         if self.mode == 'lockstep':
             self.gate.offered(msgs.nanoseconds(sample.time))
@@ -223,7 +243,7 @@ class SimBridgeNode(Node):
         for publisher, message in messages:  # joint_states last: it completes the tick
             publisher.publish(message)
         # /clock after the tick: off the critical path (the controller is already at work)
-        self.clock_pub.publish(fill(Clock(), {'clock': msgs.stamp(sample.time)}))
+        self.clock_pub.publish(wire.clock_bytes(stamp))
 
     def _reoffer(self) -> None:
         """Publish the pending tick again (a controller that already answered re-sends)."""
@@ -255,7 +275,7 @@ class SimBridgeNode(Node):
                 else:
                     # sim time exists before the first step: recorders with use_sim_time
                     # (ros2 bag record --use-sim-time) wait for /clock before they subscribe
-                    self.clock_pub.publish(fill(Clock(), {'clock': msgs.stamp(self.plant.time)}))
+                    self.clock_pub.publish(wire.clock_bytes(msgs.nanoseconds(self.plant.time)))
                     self.supervisor.waiting_for_controller(time.monotonic(), self.get_logger())
                 return
             waiting = self.gate.waiting and not self.paused

@@ -6,6 +6,7 @@ import signal
 import sys
 import threading
 import time
+from contextlib import ExitStack
 from typing import Any, Callable, Mapping
 
 import rclpy
@@ -173,37 +174,53 @@ def take(subscription: Any) -> Any:
 
 
 class TickLoop:
-    """The spin loop: wait on the one subscription that completes a tick (``node.
-    tick_subscription``, if the node names one) in a wait set of its own -- as rclpy's
-    wait_for_message does -- and call its callback at once; the executor, whose every wake-up
-    rebuilds a wait set of every timer, service and event of the node, runs everything else
-    when no tick came for HOUSEKEEPING seconds, and at least that often."""
+    """The spin loop: wait on the subscriptions a tick is made of (``node.
+    tick_subscriptions``, once the node names them) in a wait set of their own -- as rclpy's
+    wait_for_message does -- and take each message and call its callback at once; the
+    executor, whose every wake-up rebuilds a wait set of every timer, service and event of
+    the node (about a millisecond of Python, as long as a whole tick), runs everything else
+    every HOUSEKEEPING seconds, and whenever no tick came for that long."""
 
-    HOUSEKEEPING = 0.005
+    HOUSEKEEPING = 0.05
 
     def __init__(self, node: Node, executor: SingleThreadedExecutor) -> None:
-        from rclpy.impl.implementation_singleton import rclpy_implementation
         self.node, self.executor = node, executor
-        self.wait_set = rclpy_implementation.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+        self.wait_set: Any = None
+        self.wait_set_size = 0
         self.last_housekeeping = 0.0
 
+    def _wait_set(self, size: int) -> Any:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        if self.wait_set is None or self.wait_set_size != size:
+            self.wait_set = rclpy_implementation.WaitSet(size, 0, 0, 0, 0, 0,
+                                                         self.node.context.handle)
+            self.wait_set_size = size
+        return self.wait_set
+
     def spin_once(self) -> None:
-        """One tick (or a wait of up to HOUSEKEEPING s), then the executor if it is due."""
-        subscription = getattr(self.node, 'tick_subscription', None)
-        if subscription is None:
+        """The tick messages that came (or a wait of up to HOUSEKEEPING s), then the
+        executor if it is due."""
+        subscriptions = getattr(self.node, 'tick_subscriptions', ())
+        if not subscriptions:
             self.executor.spin_once(timeout_sec=0.1)
             return
-        wait_set = self.wait_set
+        wait_set = self._wait_set(len(subscriptions))
         wait_set.clear_entities()
-        with subscription.handle:
-            wait_set.add_subscription(subscription.handle)
+        with ExitStack() as handles:
+            for subscription in subscriptions:
+                handles.enter_context(subscription.handle)
+                wait_set.add_subscription(subscription.handle)
             wait_set.wait(int(self.HOUSEKEEPING * 1e9))
-            ready = bool(wait_set.get_ready_entities('subscription'))
-        taken = take(subscription) if ready else None
-        if taken is not None:
-            subscription.callback(taken)
+            ready = wait_set.get_ready_entities('subscription')
+        took = False
+        for subscription in subscriptions:
+            if subscription.handle.pointer in ready:
+                taken = take(subscription)
+                if taken is not None:
+                    took = True
+                    subscription.callback(taken)
         now = time.monotonic()
-        if now - self.last_housekeeping >= self.HOUSEKEEPING or taken is None:
+        if now - self.last_housekeeping >= self.HOUSEKEEPING or not took:
             self.last_housekeeping = now
             self.executor.spin_once(timeout_sec=0.0)
 

@@ -22,23 +22,24 @@ import time
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_control import messages as msgs
+from robot_control import wire
 from robot_control.controllers.base import Controller
 from robot_control.errors import ConfigError, GainError
 from robot_control.model import RobotDescription, description_from_json
 from robot_control.nodes.common import (COMMANDS, DISCOVERY_SETTLE, LATEST, PUBLISHED,
                                         QUIET_PUBLISHER, QUIET_SUBSCRIPTION, STREAM, changes_of,
-                                        declare_table, fill, spin_node, take, validating)
+                                        declare_table, spin_node, validating)
 from robot_control.signals import ReferenceSample
 from robot_control.task_space import quaternion_matrix
 from robot_control.ticks import TickAssembler
@@ -58,7 +59,8 @@ class ControllerNode(Node):
         self.controller: Controller | None = None
         self.robot: RobotDescription | None = None
         self.last_stamp: int | None = None  # ns of the last measurement answered
-        self.last_answer: JointState | None = None
+        self.last_answer: bytes | None = None  # CDR, re-sent as it is
+        self._wire: dict[str, wire.ShapedEncoder] = {}
         self.trajectory: Trajectory | None = None
         self.torque_per_amp = np.zeros(0)
         self.assembler = TickAssembler((STATES, APPLIED))
@@ -76,9 +78,7 @@ class ControllerNode(Node):
         self.create_subscription(String, '/robot_description', self._on_description, LATEST)
         self.create_subscription(JointTrajectory, '~/reference', self._on_reference, STREAM)
         self.create_subscription(PoseStamped, '~/target_pose', self._on_target_pose, STREAM)
-        self._side: Node | None = None
-        self.tick_subscription: Any = None
-        self._sides: list[tuple[str, Any]] = []
+        self.tick_subscriptions: list[Any] = []  # spin_node's TickLoop waits on these
         self._created = time.monotonic()
         self._ready_timer = self.create_timer(0.05, self._subscribe_when_ready)
         self.create_timer(1.0, self._publish_status)
@@ -167,12 +167,6 @@ class ControllerNode(Node):
                 'controlling' if controller is not None else 'not controlling'),
             values=[KeyValue(key=k, value=v) for k, v in fields.items()]))
 
-    def close(self) -> None:
-        """Destroy the helper node of the side subscriptions (spin_node calls this)."""
-        if self._side is not None:
-            self._side.destroy_node()
-            self._side = None
-
     # -- inputs --------------------------------------------------------------------------
     def _on_description(self, message: String) -> None:
         robot = description_from_json(message.data)
@@ -190,38 +184,38 @@ class ControllerNode(Node):
                                     'not controlling until a valid set is given')
             return
         self.torque_per_amp = msgs.torque_per_amp(robot.motors)
+        self._wire = {name: wire.ShapedEncoder(msgtype) for name, msgtype in (
+            ('voltage', msgs.JOINT_STATE), ('desired', msgs.JOINT_TRAJECTORY),
+            ('state', msgs.JOINT_STATE))}
         self.assembler = TickAssembler((STATES, APPLIED, WRENCH) if robot.has_ft_sensor
                                        else (STATES, APPLIED))
         self.get_logger().info(f'controlling {robot.name} ({", ".join(robot.joint_names)})')
 
     def _subscribe_when_ready(self) -> None:
         """Listen once there is a controller and every known recorder hears our outputs."""
-        if self.controller is None or self.tick_subscription is not None or \
+        if self.controller is None or self.tick_subscriptions or \
                 time.monotonic() - self._created < DISCOVERY_SETTLE:
             return
         for publisher in (self.voltage_pub, self.state_pub, self.desired_pub):
             if publisher.get_subscription_count() < self.count_subscribers(publisher.topic_name):
                 return  # a subscriber is known but not matched yet: it would miss t = 0
         self._ready_timer.cancel()
-        # One wake-up per tick: joint_states (published last) is the only input the spin loop
-        # waits on; applied_voltage and wrench are read by side subscriptions of an unspun
-        # helper node (``<name>_tick_inputs`` in the graph), taken when joint_states arrives
-        # (DDS keeps no order across topics: a part still missing is taken again by the poll
-        # timer, which the executor runs between ticks).
-        self._side = rclpy.create_node(f'{self.get_name()}_tick_inputs',
-                                       context=self.context, start_parameter_services=False,
-                                       enable_rosout=False)
-        sides = [(JointState, msgs.TOPIC_APPLIED_VOLTAGE, APPLIED)]
+        # The parts of a tick, in any order (DDS keeps none across topics): spin_node's
+        # TickLoop waits on these alone and answers when the last part of a stamp comes.
+        # They are taken as CDR bytes and read by robot_control.wire (rclpy's conversion costs
+        # more than the rest of a tick); the answers go out as bytes too.
+        sides = [(JointState, msgs.TOPIC_APPLIED_VOLTAGE, APPLIED, wire.read_joint_state)]
         if WRENCH in self.assembler.parts:
-            sides.append((WrenchStamped, 'wrench', WRENCH))
-        self._sides = [(part, self._side.create_subscription(
-            msg_type, topic, _unused, STREAM, event_callbacks=QUIET_SUBSCRIPTION))
-            for msg_type, topic, part in sides]
-        self.tick_subscription = self.create_subscription(
-            JointState, 'joint_states', self._on_states, STREAM,
-            event_callbacks=QUIET_SUBSCRIPTION)  # spin_node's TickLoop waits on it alone
-        self._poll = self.create_timer(0.001, self._take_sides)
-        self._poll.cancel()
+            sides.append((WrenchStamped, 'wrench', WRENCH, wire.read_wrench_stamped))
+        self.tick_subscriptions = [self.create_subscription(
+            msg_type, topic, lambda raw, part=part, msg_type=msg_type, read=read: self._on_part(
+                part, read(raw) or deserialize_message(raw, msg_type)),
+            STREAM, raw=True, event_callbacks=QUIET_SUBSCRIPTION)
+            for msg_type, topic, part, read in sides]
+        self.tick_subscriptions.append(self.create_subscription(
+            JointState, 'joint_states', lambda raw: self._on_states(
+                wire.read_joint_state(raw) or deserialize_message(raw, JointState)),
+            STREAM, raw=True, event_callbacks=QUIET_SUBSCRIPTION))
         self.get_logger().info('ready: answering joint_states')
 
     def _on_reference(self, message: JointTrajectory) -> None:
@@ -260,32 +254,26 @@ class ControllerNode(Node):
             return self.controller.reference(time)
         return ReferenceSample.of(self.trajectory, time)
 
-    def _on_states(self, message: JointState) -> None:
-        """A measurement: answer it when its tick is complete (the side parts taken now)."""
+    def _on_states(self, message: Any) -> None:
+        """A measurement: answer it when its tick is complete; a re-offered one (the stamp
+        answered last) gets the same answer again."""
         if self.controller is None:
             return
         stamp = msgs.stamp_ns(message.header.stamp)
         if stamp == self.last_stamp and self.last_answer is not None:
-            self.voltage_pub.publish(self.last_answer)  # a re-offer: the same answer again
+            self.voltage_pub.publish(self.last_answer)
             return
-        tick = self.assembler.add(STATES, stamp, message)
+        self._on_part(STATES, message, stamp)
+
+    def _on_part(self, part: str, message: Any, stamp: int | None = None) -> None:
+        """File one part of a tick; answer the tick it completes."""
+        if self.controller is None:
+            return
+        if stamp is None:
+            stamp = msgs.stamp_ns(message.header.stamp)
+        tick = self.assembler.add(part, stamp, message)
         if tick is not None:
             self._answer(stamp, tick)
-        else:
-            self._take_sides()
-
-    def _take_sides(self) -> None:
-        """Take what the side subscriptions hold; answer a tick they complete; poll again
-        while a measurement still waits for its parts."""
-        self._poll.cancel()
-        for part, subscription in self._sides:
-            while (message := take(subscription)) is not None:
-                stamp = msgs.stamp_ns(message.header.stamp)
-                tick = self.assembler.add(part, stamp, message)
-                if tick is not None:
-                    self._answer(stamp, tick)
-        if self.assembler.waiting(STATES):
-            self._poll.reset()
 
     def _answer(self, stamp: int, tick: dict[str, Any]) -> None:
         """One complete tick: update the law, publish the command, the reference, the state."""
@@ -314,17 +302,18 @@ class ControllerNode(Node):
                 self.get_logger().info('measurements finite again: controlling')
             self._fault = mode
             self._publish_status()
-        self.last_answer = fill(JointState(), msgs.voltages(
-            measurement.time, robot.motor_joint_names, command, self.source))
+        time, encoders, state = measurement.time, self._wire, controller.last_state
+        self.last_answer = encoders['voltage'].encode(
+            None, stamp, (command,),
+            lambda: msgs.voltages(time, robot.motor_joint_names, command, self.source))
         self.voltage_pub.publish(self.last_answer)
-        self.desired_pub.publish(fill(JointTrajectory(), msgs.desired_point(
-            measurement.time, robot.joint_names, reference)))
-        self.state_pub.publish(fill(JointState(), msgs.controller_state(
-            measurement.time, controller.last_state)))
-
-
-def _unused(message: Any) -> None:  # noqa: ARG001
-    """The callback of a side subscription: never called (its node is not spun)."""
+        self.desired_pub.publish(encoders['desired'].encode(
+            (len(reference.position), len(reference.velocity), len(reference.acceleration)),
+            stamp, (reference.position, reference.velocity, reference.acceleration),
+            lambda: msgs.desired_point(time, robot.joint_names, reference)))
+        self.state_pub.publish(encoders['state'].encode(
+            tuple((key, len(value)) for key, value in state.items()), stamp,
+            tuple(state.values()), lambda: msgs.controller_state(time, state)))
 
 
 def run_controller(controller_class: type[Controller], args: list[str] | None = None) -> int:

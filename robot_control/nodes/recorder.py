@@ -97,6 +97,12 @@ class RecorderNode(Node):
         self.subscribed[topic] = self.create_subscription(cls, topic, write, RECORDING, raw=True)
         self.get_logger().info(f'subscribed {topic} [{msgtype}]')
 
+    @property
+    def tick_subscriptions(self) -> list[Any]:
+        """What spin_node's TickLoop waits on and takes from at once, outside the executor
+        (whose every wake-up costs about as much as a tick): every recorded topic."""
+        return list(self.subscribed.values())
+
     def drain(self, executor: Any, quiet: float = 0.2, limit: float = 3.0) -> None:
         """Before closing: keep taking messages until none came for ``quiet`` s (at most
         ``limit`` s), so a recorder that lags behind the graph still writes what it was sent."""
