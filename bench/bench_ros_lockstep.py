@@ -2,7 +2,9 @@
 
     source /opt/ros/jazzy/setup.bash && .venv/bin/python bench/bench_ros_lockstep.py
 
-1. Lockstep: sim_bridge + joint_pd_controller in two processes; sim steps per wall second,
+1. Lockstep: sim_bridge + a controller in two processes (the PID on the single link; the
+   gravity-compensated PD on the two-link arm, whose wrench is a third per-tick topic); sim
+   steps per wall second,
    printed beside the round trips per second of bench/pingpong.py (two bare rclpy
    processes) measured in the same run, and the ratio (target >= 0.6).
 2. Realtime: sim_bridge paced at 1 kHz, 500 Hz and 250 Hz with the controller and the
@@ -28,6 +30,11 @@ sys.path.insert(0, str(REPO / 'test'))
 
 from ros_harness import ROS_ENV  # noqa: E402
 from table import Row, markdown  # noqa: E402
+
+
+# s of sim time before the window opens: the nodes' own start-up (imports, discovery, the
+# recorder's first chunks) is not what the steady state costs
+WARM_UP = 1.5
 
 
 def environment(domain: int) -> dict[str, str]:
@@ -64,7 +71,8 @@ def pingpong(seconds: float, domain: int) -> tuple[float, dict[int, float]]:
         stop([echo])
 
 
-def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = False
+def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = False,
+               case: tuple[str, str] = ('pid_step.yaml', 'joint_pid_controller')
                ) -> dict[str, float]:
     """Start the graph (and the recorder); measure joint_states per wall second and read
     ~/status."""
@@ -72,10 +80,10 @@ def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = Fal
     from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    config = str(REPO / 'config' / 'single_link_step.yaml')
+    config = str(REPO / 'config' / case[0])
     processes = [start(['-m', 'sim_bridge.node', '--ros-args', '--params-file', config,
                         *extra], domain),
-                 start(['-m', 'robot_control.nodes.joint_pd_controller', '--ros-args',
+                 start(['-m', f'robot_control.nodes.{case[1]}', '--ros-args',
                         '--params-file', config], domain)]
     if record:
         bag = Path(tempfile.mkdtemp(prefix='bench_record_')) / 'realtime.mcap'
@@ -86,29 +94,40 @@ def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = Fal
     node = rclpy.create_node('bench', context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    stamps, status = [], {}
+    stamps: list[float] = []
+    statuses: list[dict[str, str]] = []
     node.create_subscription(JointState, '/joint_states',
                              lambda m: stamps.append(m.header.stamp.sec +
                                                      m.header.stamp.nanosec * 1e-9),
                              QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     node.create_subscription(DiagnosticStatus, '/sim_bridge/status',
-                             lambda m: status.update({kv.key: kv.value for kv in m.values}),
+                             lambda m: statuses.append({kv.key: kv.value for kv in m.values}),
                              10)
+
+    def next_status() -> dict[str, str]:
+        count, deadline = len(statuses), time.monotonic() + 5
+        while len(statuses) == count and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        return statuses[-1]
     try:
         deadline = time.monotonic() + 30
-        while (not stamps or stamps[-1] < 0.2) and time.monotonic() < deadline:
+        while (not stamps or stamps[-1] < WARM_UP) and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+        first = next_status()
         t0, s0 = time.monotonic(), stamps[-1]
         while time.monotonic() - t0 < seconds:
             executor.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t0
+        s1 = stamps[-1]
+        last = next_status()
         period = float(extra[-1].split(':=')[1]) if extra else 0.001
-        return {'steps_per_second': (stamps[-1] - s0) / period / wall,
-                'sim_per_wall': (stamps[-1] - s0) / wall,
-                'overrun_percent': float(status.get('overrun_percent', 'nan')),
-                'longest_overrun_run': float(status.get('longest_overrun_run', 'nan')),
-                'jitter_p99_ms': float(status.get('jitter_p99_ms') or 'nan'),
-                'real_time_factor': float(status.get('real_time_factor', 'nan'))}
+        ticks = (float(last['sim_time']) - float(first['sim_time'])) / period
+        overruns = int(last['overruns']) - int(first['overruns'])
+        return {'steps_per_second': (s1 - s0) / period / wall,
+                'sim_per_wall': (s1 - s0) / wall,
+                'overrun_percent': 100.0 * overruns / max(ticks, 1.0),
+                'longest_overrun_run': float(last.get('longest_overrun_run', 'nan')),
+                'jitter_p99_ms': float(last.get('jitter_p99_ms') or 'nan')}
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -126,11 +145,15 @@ def rows(quick: bool = False, seconds: float | None = None) -> list[Row]:
     os.environ.update(ROS_ENV)
     domain = 150 + os.getpid() % 50
     bare, slower = pingpong(seconds, domain)
-    lockstep = graph_rate(seconds, domain + 1, [])
-    out = [Row('ROS lockstep, two processes', 'single_link, joint_pd_controller',
-               f'{lockstep["steps_per_second"]:.0f} steps/s',
-               f'{bare:.0f} round trips/s (rclpy ping-pong)',
-               lockstep['steps_per_second'] / bare, '>= 0.6 and >= 1000 steps/s')]
+    out = []
+    for robot, case in (('single_link', ('pid_step.yaml', 'joint_pid_controller')),
+                        ('two_link_arm + wrench', ('two_link_gravity_pd.yaml',
+                                                   'gravity_pd_controller'))):
+        lockstep = graph_rate(seconds, domain + 1, [], case=case)
+        out.append(Row('ROS lockstep, two processes', f'{robot}, {case[1]}',
+                       f'{lockstep["steps_per_second"]:.0f} steps/s',
+                       f'{bare:.0f} round trips/s (rclpy ping-pong)',
+                       lockstep['steps_per_second'] / bare, '>= 0.6 and >= 1000 steps/s'))
     for rate in (1000, 500, 250):
         result = graph_rate(seconds, domain + 2, ['-p', 'mode:=realtime', '-p',
                                                   f'control_period:={1.0 / rate}'],

@@ -17,6 +17,7 @@ simulation waits for and for how long.
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -285,6 +286,14 @@ class SimBridgeNode(Node):
                 self._reoffer()  # a controller that joined late never saw it
 
     def _realtime_loop(self) -> None:
+        priority = self.plant.parameters['realtime_priority']
+        if priority:
+            try:  # this thread only: on Linux a thread is its own scheduling entity
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+            except (AttributeError, OSError) as error:  # no right to it (or not Linux)
+                self.get_logger().warn(f'realtime_priority={priority}: SCHED_FIFO refused '
+                                       f'({error}); pacing with the normal scheduler '
+                                       '(set realtime_priority:=0 to not ask)')
         next_tick = time.monotonic()
         while not self._stop.is_set():
             next_tick += self.period

@@ -19,6 +19,10 @@ SIM_BRIDGE_PARAMETERS = table([
     ParamSpec('mode', 'lockstep', '', 'lockstep waits for each command; realtime paces to '
               'the wall clock and holds the last command', choices=('lockstep', 'realtime'),
               runtime=False),
+    ParamSpec('realtime_priority', 50, '', 'realtime: SCHED_FIFO priority of the pacing '
+              'thread (as ros2_control asks for; 0 = the normal scheduler; refused by the '
+              'system without the right to it: then a warning, and the normal scheduler)',
+              minimum=0, maximum=99, runtime=False),
     ParamSpec('watchdog_timeout', 0.1, 's', 'zero volts when no fresh command for this long',
               minimum=0.0, strict_minimum=True, maximum=60.0),
     ParamSpec('paused', False, '', 'hold the simulation (also the ~/pause service; started '
