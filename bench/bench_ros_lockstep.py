@@ -74,12 +74,12 @@ def pingpong(seconds: float, domain: int) -> tuple[float, dict[int, float]]:
 def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = False,
                case: tuple[str, str] = ('pid_step.yaml', 'joint_pid_controller')
                ) -> dict[str, float]:
-    """Start the graph (and the recorder); measure joint_states per wall second and read
-    ~/status."""
+    """Start the graph (and the recorder); the sim steps per wall second and the overruns
+    between two of sim_bridge's ~/status reports, ``seconds`` or more apart (sampled only
+    there: an observer of every joint_states would be a third process taking CPU from the
+    two measured, which the ping-pong does not have)."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
     config = str(REPO / 'config' / case[0])
     processes = [start(['-m', 'sim_bridge.node', '--ros-args', '--params-file', config,
                         *extra], domain),
@@ -94,38 +94,34 @@ def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = Fal
     node = rclpy.create_node('bench', context=context)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    stamps: list[float] = []
-    statuses: list[dict[str, str]] = []
-    node.create_subscription(JointState, '/joint_states',
-                             lambda m: stamps.append(m.header.stamp.sec +
-                                                     m.header.stamp.nanosec * 1e-9),
-                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    node.create_subscription(DiagnosticStatus, '/sim_bridge/status',
-                             lambda m: statuses.append({kv.key: kv.value for kv in m.values}),
-                             10)
+    statuses: list[tuple[float, dict[str, str]]] = []  # (received [s, monotonic], fields)
+    node.create_subscription(
+        DiagnosticStatus, '/sim_bridge/status',
+        lambda m: statuses.append((time.monotonic(), {kv.key: kv.value for kv in m.values})),
+        10)
 
-    def next_status() -> dict[str, str]:
+    def next_status() -> tuple[float, dict[str, str]]:
         count, deadline = len(statuses), time.monotonic() + 5
         while len(statuses) == count and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
+        if len(statuses) == count:
+            raise RuntimeError('sim_bridge sent no ~/status')
         return statuses[-1]
     try:
         deadline = time.monotonic() + 30
-        while (not stamps or stamps[-1] < WARM_UP) and time.monotonic() < deadline:
+        while (not statuses or float(statuses[-1][1]['sim_time']) < WARM_UP) and \
+                time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-        first = next_status()
-        t0, s0 = time.monotonic(), stamps[-1]
+        t0, first = next_status()
         while time.monotonic() - t0 < seconds:
             executor.spin_once(timeout_sec=0.05)
-        wall = time.monotonic() - t0
-        s1 = stamps[-1]
-        last = next_status()
+        t1, last = next_status()
         period = float(extra[-1].split(':=')[1]) if extra else 0.001
-        ticks = (float(last['sim_time']) - float(first['sim_time'])) / period
+        sim = float(last['sim_time']) - float(first['sim_time'])
         overruns = int(last['overruns']) - int(first['overruns'])
-        return {'steps_per_second': (s1 - s0) / period / wall,
-                'sim_per_wall': (s1 - s0) / wall,
-                'overrun_percent': 100.0 * overruns / max(ticks, 1.0),
+        return {'steps_per_second': sim / period / (t1 - t0),
+                'sim_per_wall': sim / (t1 - t0),
+                'overrun_percent': 100.0 * overruns / max(sim / period, 1.0),
                 'longest_overrun_run': float(last.get('longest_overrun_run', 'nan')),
                 'jitter_p99_ms': float(last.get('jitter_p99_ms') or 'nan')}
     finally:
@@ -144,15 +140,19 @@ def rows(quick: bool = False, seconds: float | None = None) -> list[Row]:
     seconds = seconds or (3.0 if quick else 10.0)
     os.environ.update(ROS_ENV)
     domain = 150 + os.getpid() % 50
-    bare, slower = pingpong(seconds, domain)
+    # each lockstep case between two ping-pong runs, against their mean: the machine's speed
+    # drifts within a minute by more than the margins measured
+    before, slower = pingpong(seconds, domain)
     out = []
     for robot, case in (('single_link', ('pid_step.yaml', 'joint_pid_controller')),
                         ('two_link_arm + wrench', ('two_link_gravity_pd.yaml',
                                                    'gravity_pd_controller'))):
         lockstep = graph_rate(seconds, domain + 1, [], case=case)
+        after, _ = pingpong(seconds, domain)
+        bare, before = (before + after) / 2.0, after
         out.append(Row('ROS lockstep, two processes', f'{robot}, {case[1]}',
                        f'{lockstep["steps_per_second"]:.0f} steps/s',
-                       f'{bare:.0f} round trips/s (rclpy ping-pong)',
+                       f'{bare:.0f} round trips/s (rclpy ping-pong, before and after)',
                        lockstep['steps_per_second'] / bare, '>= 0.6 and >= 1000 steps/s'))
     for rate in (1000, 500, 250):
         result = graph_rate(seconds, domain + 2, ['-p', 'mode:=realtime', '-p',
