@@ -238,7 +238,7 @@ class SimBridgeNode(Node):
             lambda: msgs.joint_state(sample))))
         self.tick_messages = messages
         if self.mode == 'lockstep':
-            self.gate.offered(msgs.nanoseconds(sample.time))
+            self.gate.offered(stamp)
         self.started = True
         self.supervisor.published(time.monotonic())
         for publisher, message in messages:  # joint_states last: it completes the tick
