@@ -175,15 +175,19 @@ def test_estop_freezes_the_integral_and_clear_gives_no_windup_kick(ros_graph):
 
     def field(message, name):
         return message.position[list(message.name).index(name)]
-    during = [m for m in state.messages if start + 0.01 < m.header.stamp.sec +
-              m.header.stamp.nanosec * 1e-9 < cleared]
-    assert during and all(field(m, 'overridden.0') == 1.0 for m in during)
+
+    def stamp(message):
+        return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+    # the first tick the drive no longer overrides (the clear takes effect at a tick of its
+    # own: some ticks may already have run when the service's answer reaches this process)
+    ticks = sorted((m for m in state.messages if stamp(m) > start + 0.01), key=stamp)
+    resumed = next(m for m in ticks if field(m, 'overridden.0') == 0.0)
+    assert stamp(resumed) <= cleared + 0.1
+    during = [m for m in ticks if stamp(m) < stamp(resumed)]
+    assert len(during) >= 250 and all(field(m, 'overridden.0') == 1.0 for m in during)
     integrals = {field(m, 'integral.0') for m in during}
     assert len(integrals) == 1  # frozen: nothing wound up while the drive was held at 0 V
     frozen = integrals.pop()
-    after = [m for m in state.messages if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-             > cleared]
-    resumed = next(m for m in after if field(m, 'overridden.0') == 0.0)
     # integration resumes with one ordinary increment k_i e dt, not a wound-up jump
     increment = K_I_DISTURBANCE * field(resumed, 'error.0') * 0.001
     assert field(resumed, 'integral.0') - frozen == pytest.approx(increment, rel=1e-9, abs=1e-15)
