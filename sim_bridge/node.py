@@ -17,7 +17,6 @@ simulation waits for and for how long.
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time
@@ -45,7 +44,7 @@ from robot_control.nodes.common import (DISCOVERY_SETTLE, LATEST, PUBLISHED, QUI
 from sim_bridge.command_gate import ANSWER, REFUSE, CommandGate
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.plant import Plant
-from sim_bridge.supervisor import Supervisor
+from sim_bridge.supervisor import Supervisor, request_realtime_scheduling
 
 REOFFER_AFTER = 0.5  # s of wall time without an answer before the measurement is re-sent
 REALTIME_SWITCH_INTERVAL = 2e-4  # s: the longest the pacing thread waits for the GIL
@@ -286,14 +285,9 @@ class SimBridgeNode(Node):
                 self._reoffer()  # a controller that joined late never saw it
 
     def _realtime_loop(self) -> None:
-        priority = self.plant.parameters['realtime_priority']
-        if priority:
-            try:  # this thread only: on Linux a thread is its own scheduling entity
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-            except (AttributeError, OSError) as error:  # no right to it (or not Linux)
-                self.get_logger().warn(f'realtime_priority={priority}: SCHED_FIFO refused '
-                                       f'({error}); pacing with the normal scheduler '
-                                       '(set realtime_priority:=0 to not ask)')
+        refused = request_realtime_scheduling(self.plant.parameters['realtime_priority'])
+        if refused:
+            self.get_logger().warn(refused)
         next_tick = time.monotonic()
         while not self._stop.is_set():
             next_tick += self.period

@@ -8,6 +8,7 @@ measured the same way in lockstep and in realtime, whatever the executor's laten
 
 from __future__ import annotations
 
+import os
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -15,6 +16,19 @@ from typing import Any
 import numpy as np
 
 JITTER_WINDOW = 10000  # the last ticks the jitter percentiles of ~/status are taken over
+
+
+def request_realtime_scheduling(priority: int) -> str:
+    """Put the calling thread under SCHED_FIFO at ``priority`` (on Linux a thread is its own
+    scheduling entity); '' when granted or not asked for (0), else why not."""
+    if not priority:
+        return ''
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as error:  # no right to it (or not Linux)
+        return (f'realtime_priority={priority}: SCHED_FIFO refused ({error}); pacing with the '
+                'normal scheduler (set realtime_priority:=0 to not ask)')
+    return ''
 
 
 @dataclass

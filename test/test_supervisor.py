@@ -75,3 +75,24 @@ def test_a_missing_controller_is_said_once():
         supervisor.published(now)  # re-offers do not restart the count
     assert [t for t in log.lines if 'waiting' in t[1]] == [
         ('warn', 'lockstep: waiting for a command on motor_voltage (sim paused at t=0.000 s)')]
+
+
+def test_realtime_scheduling_refused_is_said_and_not_asked_for_is_silent(monkeypatch):
+    import os
+
+    from sim_bridge import supervisor
+
+    asked = []
+
+    def refuse(pid, policy, param):
+        asked.append((pid, policy, param.sched_priority))
+        raise PermissionError(1, 'Operation not permitted')
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse, raising=False)
+    monkeypatch.setattr(os, 'SCHED_FIFO', 1, raising=False)
+    assert supervisor.request_realtime_scheduling(0) == '' and asked == []
+    reason = supervisor.request_realtime_scheduling(50)
+    assert asked == [(0, 1, 50)]  # the calling thread, FIFO, at the priority given
+    assert reason.startswith('realtime_priority=50: SCHED_FIFO refused') and \
+        'Operation not permitted' in reason and 'realtime_priority:=0' in reason
+    monkeypatch.setattr(os, 'sched_setscheduler', lambda *args: None)
+    assert supervisor.request_realtime_scheduling(50) == ''
