@@ -185,7 +185,12 @@ def _paces_in_real_time(ros_graph, states, status, period: float) -> None:
     which a slow test process gets wrong): each tick advances sim time by exactly one period
     (a gap is a whole number of periods: a message the test missed), sim time never runs
     ahead of the wall clock, and it falls behind only by what sim_bridge counts as overruns
-    (at most its worst lateness each); without overruns, it keeps up within 10 %."""
+    (at most its worst lateness each); without overruns, it keeps up within 10 %.
+
+    How far sim time falls behind is the growth of (receive time - stamp) from the first half
+    of the window to the second, each half's smallest: a message this busy process reads late
+    only ever adds to its own offset, so the smallest of each half is the closest to the
+    truth."""
     def overruns() -> tuple[int, float]:
         fields = status_fields(status.messages[-1])
         return int(fields['overruns']), float(fields['worst_lateness_ms']) * 1e-3
@@ -202,16 +207,19 @@ def _paces_in_real_time(ros_graph, states, status, period: float) -> None:
     steps = np.diff(stamps) / period
     assert len(stamps) > 100 and np.all(np.abs(steps - np.round(steps)) < 1e-6) \
         and np.all(np.round(steps) >= 1), 'sim time advances by whole periods'
-    sim = stamps[-1] - stamps[0]
+    offsets = np.asarray(states.times[first:last]) - stamps
+    half = len(offsets) // 2
+    behind = offsets[half:].min() - offsets[:half].min()  # what sim time lost on the wall's
     wall = states.times[last - 1] - states.times[first]
     slack = 0.05  # the receive times' own jitter, on a loaded machine
-    assert sim <= wall + slack, f'sim time ran ahead of the wall clock: {sim} s in {wall} s'
+    assert behind >= -slack, f'sim time ran ahead of the wall clock by {-behind:.3f} s'
     overran = overruns_after - overruns_before
     if overran == 0:
-        assert sim >= 0.9 * wall - slack, f'{sim} s of sim in {wall} s without an overrun'
+        assert behind <= 0.1 * wall + slack, f'{behind:.3f} s behind in {wall:.3f} s of wall ' \
+            'time without an overrun'
     else:
-        assert wall - sim <= overran * worst_lateness + slack, \
-            f'{wall - sim:.3f} s behind, {overran} overruns of at most {worst_lateness} s'
+        assert behind <= overran * worst_lateness + slack, \
+            f'{behind:.3f} s behind, {overran} overruns of at most {worst_lateness} s'
 
 
 def test_bad_commands_from_a_second_publisher_are_ignored_and_counted(ros_graph):
