@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -85,10 +86,10 @@ def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = Fal
                         *extra], domain),
                  start(['-m', f'robot_control.nodes.{case[1]}', '--ros-args',
                         '--params-file', config], domain)]
+    folder = Path(tempfile.mkdtemp(prefix='bench_record_'))
     if record:
-        bag = Path(tempfile.mkdtemp(prefix='bench_record_')) / 'realtime.mcap'
         processes.append(start(['-m', 'robot_control.nodes.recorder', '--ros-args', '-p',
-                                f'output:={bag}'], domain))
+                                f'output:={folder / "realtime.mcap"}'], domain))
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node('bench', context=context)
@@ -129,6 +130,7 @@ def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = Fal
         node.destroy_node()
         context.try_shutdown()
         stop(processes)
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def rows(quick: bool = False, seconds: float | None = None) -> list[Row]:
