@@ -121,7 +121,6 @@ def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = Fal
         sim = float(last['sim_time']) - float(first['sim_time'])
         overruns = int(last['overruns']) - int(first['overruns'])
         return {'steps_per_second': sim / period / (t1 - t0),
-                'sim_per_wall': sim / (t1 - t0),
                 'overrun_percent': 100.0 * overruns / max(sim / period, 1.0),
                 'longest_overrun_run': float(last.get('longest_overrun_run', 'nan')),
                 'jitter_p99_ms': float(last.get('jitter_p99_ms') or 'nan')}
