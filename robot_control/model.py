@@ -62,7 +62,7 @@ class MotorParams:
                                [inertia, self.viscous_friction])
         quadratic = np.polyadd(quadratic, [self.back_emf_constant * self.torque_constant])
         poles = np.concatenate([[0.0], np.roots(quadratic)])
-        return np.sort_complex(poles)[::-1]
+        return np.sort_complex(poles.astype(complex))[::-1]
 
 
 @dataclass(frozen=True)

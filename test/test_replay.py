@@ -222,8 +222,16 @@ SCENARIO_GOLDENS = ['pid_step', 'pid_disturbance', 'pid_ramp', 'pid_windup',
                     'arm7_peg_in_hole']
 
 
+# Laws designed with LAPACK at start-up: the state feedback's discrete pole placement
+# (scipy's place_poles on expm's A_d) gives gains that differ in the last digits between numpy
+# and scipy builds, which the closed loop carries to ~2e-9 V over 300 ticks (numpy 2.4.6,
+# scipy 1.17.1 against the bag's recording). Every other law replays to 1e-12.
+DESIGN_TOLERANCE = {'flexible_state_feedback': 1e-7}
+
+
 @pytest.mark.parametrize('name', SCENARIO_GOLDENS)
 def test_every_scenario_golden_bag_replays_through_its_controller(name):
-    report = replay(DATA / f'golden_{name}.mcap', CONFIG / f'{name}.yaml', tolerance=1e-12)
+    report = replay(DATA / f'golden_{name}.mcap', CONFIG / f'{name}.yaml',
+                    tolerance=DESIGN_TOLERANCE.get(name, 1e-12))
     assert report.ticks == 300
     assert report.ok, report.lines()

@@ -150,7 +150,8 @@ class PassivityController(ModelBasedController):
             layer = np.max([np.sum(regressor.matrix(q, zero, zero, zero)**2, 1)
                             for q in samples], axis=0)
             cached[id(dynamics)] = (regressor, _ModelBounds(masses, inertia, layer))
-        return (dynamics, *cached[id(dynamics)])
+        regressor, bounds = cached[id(dynamics)]
+        return dynamics, regressor, bounds
 
     def configure(self, values: Mapping[str, Any]) -> None:
         """The model (as ModelBasedController builds it), the gains, theta_0, the bounds."""
