@@ -8,9 +8,10 @@
    printed beside the round trips per second of bench/pingpong.py (two bare rclpy
    processes) measured in the same run, and the ratio (target >= 0.6).
 2. Realtime: sim_bridge paced at 1 kHz, 500 Hz and 250 Hz with the controller and the
-   recorder attached; the overrun percentage, the longest run of overruns and the jitter
-   from ~/status, beside the share of bare ping-pong round trips slower than the period
-   (a tick cannot be on time when its round trip is not).
+   recorder attached, over 30 s windows (3 s with --quick); the overrun percentage, the
+   longest run of overruns and the jitter from ~/status, beside the share of bare
+   ping-pong round trips slower than the period (a tick cannot be on time when its round
+   trip is not).
 """
 
 from __future__ import annotations
@@ -132,13 +133,16 @@ def graph_rate(seconds: float, domain: int, extra: list[str], record: bool = Fal
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def rows(quick: bool = False, seconds: float | None = None) -> list[Row]:
-    """Lockstep vs ping-pong, and realtime overruns; a note where ROS 2 is absent."""
+def rows(quick: bool = False, seconds: float | None = None,
+         realtime_seconds: float | None = None) -> list[Row]:
+    """Lockstep vs ping-pong, and realtime overruns (over 30 s windows, 3 s with ``quick``);
+    a note where ROS 2 is absent."""
     import importlib.util
     if importlib.util.find_spec('rclpy') is None:
         return [Row('ROS lockstep and realtime', 'not run: no rclpy (source '
                     '/opt/ros/jazzy/setup.bash)', '', '', None)]
     seconds = seconds or (3.0 if quick else 10.0)
+    realtime_seconds = realtime_seconds or (3.0 if quick else 30.0)
     os.environ.update(ROS_ENV)
     domain = 150 + os.getpid() % 50
     # each lockstep case between two ping-pong runs, against their mean: the machine's speed
@@ -156,12 +160,12 @@ def rows(quick: bool = False, seconds: float | None = None) -> list[Row]:
                        f'{bare:.0f} round trips/s (rclpy ping-pong, before and after)',
                        lockstep['steps_per_second'] / bare, '>= 0.6 and >= 1000 steps/s'))
     for rate in (1000, 500, 250):
-        result = graph_rate(seconds, domain + 2, ['-p', 'mode:=realtime', '-p',
+        result = graph_rate(realtime_seconds, domain + 2, ['-p', 'mode:=realtime', '-p',
                                                   f'control_period:={1.0 / rate}'],
                             record=True)
         goal = ('< 1 %, no 20 in a row' if rate == 250 else
                 f'<= {slower[rate] + 2:.1f} % (bare share + 2)')
-        out.append(Row('ROS realtime, recorder on', f'{rate} Hz',
+        out.append(Row('ROS realtime, recorder on', f'{rate} Hz, {realtime_seconds:g} s',
                        f'{result["overrun_percent"]:.2f} % overruns (longest run '
                        f'{result["longest_overrun_run"]:.0f}), jitter p99 '
                        f'{result["jitter_p99_ms"]:.2f} ms',
@@ -172,10 +176,13 @@ def rows(quick: bool = False, seconds: float | None = None) -> list[Row]:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument('--seconds', type=float, default=5.0, help='wall seconds per case')
+    parser.add_argument('--seconds', type=float, default=5.0,
+                        help='wall seconds per lockstep and ping-pong case')
+    parser.add_argument('--realtime-seconds', type=float, default=30.0,
+                        help='wall seconds per realtime case (the overruns window)')
     args = parser.parse_args()
     os.environ.update(ROS_ENV)  # this process's own rclpy: loopback only, like the others
-    print(markdown(rows(seconds=args.seconds)))
+    print(markdown(rows(seconds=args.seconds, realtime_seconds=args.realtime_seconds)))
 
 
 if __name__ == '__main__':

@@ -28,6 +28,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from robot_control.bag import _ChunkFlushedFile, message_definition
+from robot_control.messages import nanoseconds_array
 
 # what a crash can lose at most: one chunk, of this much sim time or this many bytes
 CHUNK_SECONDS = 0.25
@@ -168,6 +169,7 @@ class TickBagWriter:
         for name in ('_file', '_process', '_records'):
             state.pop(name, None)
         state['_position'] = self._file.tell()
+        state['path'] = self.path.absolute()  # the writer process may run in another folder
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -217,6 +219,16 @@ class TickBagWriter:
                 self._process.send(times, block)
             else:
                 self._write_chunk(times, block)
+
+    def write_rows(self, times: Sequence[float], rows: bytes) -> None:
+        """Append ticks given as their sim times [s] and their float64 values' bytes, row
+        after row (``BagRecorder``); the writer process gets them as they are and makes the
+        stamps itself (``nanoseconds_array``), so the loop only copies bytes."""
+        if self._process is None or len(times) > self.chunk_ticks:
+            values = np.frombuffer(rows, dtype=np.float64).reshape(len(times), -1)
+            self.write_ticks(nanoseconds_array(times), values)
+        elif times:
+            self._process.send_rows(times, rows)
 
     def _records_of(self, times_ns: np.ndarray, values: np.ndarray) -> bytes:
         """The Message records of ``len(times_ns)`` ticks (``values`` C-contiguous float64, as
@@ -325,90 +337,219 @@ class TickBagWriter:
         self._file.write(b'\x89MCAP0\r\n')
 
 
+class _Ring:
+    """A byte ring in memory shared with the writer process (a memfd, or an unlinked file,
+    mapped by both): the loop hands a chunk over by copying it in and advancing a counter --
+    no system call -- and the writer polls. Header words (uint64): bytes written, bytes
+    consumed, the writer's errno (0: none)."""
+
+    HEADER = 64
+    CAPACITY = 4 << 20  # a few seconds of ticks of the largest robot; the writer keeps up
+
+    def __init__(self, fd: int) -> None:
+        import mmap
+        self.fd = fd
+        # pages mapped at once: a page touched first by the loop would cost it a page fault
+        populate = getattr(mmap, 'MAP_POPULATE', 0)
+        self.map = mmap.mmap(fd, os.fstat(fd).st_size, flags=mmap.MAP_SHARED | populate)
+        self.capacity = len(self.map) - self.HEADER
+        self.words = np.frombuffer(self.map, dtype=np.uint64, count=3)
+        self.data = np.frombuffer(self.map, dtype=np.uint8, offset=self.HEADER)
+
+    @classmethod
+    def create(cls) -> '_Ring':
+        """A new zeroed ring, its file already nameless (nothing is left behind a crash)."""
+        import resource
+        import tempfile
+        if hasattr(os, 'memfd_create'):
+            fd = os.memfd_create('robot_control-bag-ring')
+        else:  # pragma: no cover - not Linux
+            with tempfile.TemporaryFile() as handle:
+                fd = os.dup(handle.fileno())
+        size = cls.HEADER + cls.CAPACITY
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]  # (it bounds this file too)
+        if limit != resource.RLIM_INFINITY:
+            size = min(size, limit)
+        os.ftruncate(fd, size)
+        return cls(fd)
+
+    def put(self, data: bytes, waiting: Callable[[], None]) -> None:
+        """Append ``data`` (calls ``waiting`` while the writer has not made room)."""
+        import errno
+        import time
+        size, capacity = len(data), self.capacity
+        if size > capacity:
+            raise OSError(errno.EFBIG, f'a chunk of {size} bytes does not fit the {capacity} '
+                          'byte ring to the bag writer')
+        written = int(self.words[0])
+        while capacity - (written - int(self.words[1])) < size:
+            waiting()
+            time.sleep(0.001)
+        at = written % capacity
+        first = min(size, capacity - at)
+        view = np.frombuffer(data, dtype=np.uint8)
+        self.data[at:at + first] = view[:first]
+        self.data[:size - first] = view[first:]
+        self.words[0] = written + size  # (after the bytes it counts)
+
+    def get(self, size: int) -> bytes:
+        """The next ``size`` bytes (written already), consumed."""
+        consumed, capacity = int(self.words[1]), self.capacity
+        at = consumed % capacity
+        first = min(size, capacity - at)
+        data = self.data[at:at + first].tobytes() + self.data[:size - first].tobytes()
+        self.words[1] = consumed + size
+        return data
+
+
 class _WriterProcess:
     """The process that writes a ``TickBagWriter``'s chunks and summary: a fresh Python
-    (``serve``) fed over a pipe -- first the pickled writer, then per chunk its times and
-    values -- that answers on another pipe only with a write error (errno and text). It ends
-    the bag when told to, or when the pipe closes because this process died. It ignores
-    Ctrl-C (it gets the terminal's SIGINT too) and finishes on the closed pipe instead."""
+    (``serve``) handed first the pickled writer over a pipe, then every chunk through a
+    shared ``_Ring``. It answers on another pipe only once: a write error (errno and text,
+    also flagged in the ring) or, after the footer, that the bag is complete. It ends the bag
+    when told to, or when the pipe closes because this process died (kill -9: it still
+    writes every chunk handed over, then the summary). It ignores Ctrl-C (it gets the
+    terminal's SIGINT too) and finishes on the closed pipe instead."""
 
-    _HEADER = struct.Struct('<qq')  # ticks in the chunk (0: finish), bytes that follow
+    # ticks in the chunk, bytes that follow, how the times come (_NANOSECONDS, _SECONDS)
+    _HEADER = struct.Struct('<qqq')
+    _NANOSECONDS, _SECONDS = 0, 1
+    _DONE = 'done'
 
     def __init__(self, writer: TickBagWriter) -> None:
         import pickle
-        import subprocess
-        import sys
         self._error: OSError | None = None
         self._reported = False
-        package_root = str(Path(__file__).resolve().parents[1])  # this copy of the package
-        self.child = subprocess.Popen(
-            [sys.executable, '-c', f'import sys; sys.path.insert(0, {package_root!r}); '
-             'from robot_control.bag_blocks import serve; serve()'],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0)
+        self.child, self.ring = _take_spare_process()
         assert self.child.stdin is not None and self.child.stdout is not None
         self._pipe = self.child.stdin.fileno()
         self._answers = self.child.stdout.fileno()
-        os.set_blocking(self._answers, False)
-        try:  # room for a few chunks while the writer starts (Linux: F_SETPIPE_SZ)
-            import fcntl
-            fcntl.fcntl(self._pipe, 1031, 1 << 20)
-        except (ImportError, OSError):
-            pass
         state = pickle.dumps(writer, protocol=pickle.HIGHEST_PROTOCOL)
-        self._write(self._HEADER.pack(-1, len(state)) + state)
+        self._write(self._HEADER.pack(-1, len(state), 0) + state)
 
-    def _write(self, *parts: Any) -> None:
-        for part in parts:
-            view = memoryview(part).cast('B')
-            while view:
-                view = view[os.write(self._pipe, view):]
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(self._pipe, view):]
+
+    def _answer(self) -> str:
+        """The writer's one answer (blocks until it comes or the writer is gone)."""
+        answer = b''
+        while not answer.endswith(b'\n'):
+            part = os.read(self._answers, 4096)
+            if not part:
+                break
+            answer += part
+        return answer.decode()
 
     def _check(self) -> None:
         """Raise the writer's error once, as the OSError it met."""
-        if self._error is None:
-            try:
-                answer = os.read(self._answers, 4096)
-            except BlockingIOError:
-                return
-            if answer:
-                number, _, text = answer.decode().partition(' ')
-                self._error = OSError(int(number), text.strip())
+        if self._error is None and self.ring.words[2]:
+            number, _, text = self._answer().partition(' ')
+            self._error = OSError(int(number or self.ring.words[2]), text.strip())
         if self._error is not None and not self._reported:
             self._reported = True
             raise self._error
 
+    def _alive(self) -> None:
+        if self.child.poll() is not None:
+            raise OSError(f'the bag writer process ended with exit code '
+                          f'{self.child.returncode}')
+
     def send(self, times_ns: np.ndarray, values: np.ndarray) -> None:
         """One chunk's ticks to the writer."""
         self._check()
-        self._write(self._HEADER.pack(len(times_ns), times_ns.nbytes + values.nbytes),
-                    times_ns, values)
+        self.ring.put(self._HEADER.pack(len(times_ns), times_ns.nbytes + values.nbytes,
+                                        self._NANOSECONDS)
+                      + times_ns.tobytes() + values.tobytes(), self._alive)
+
+    def send_rows(self, times: Sequence[float], rows: bytes) -> None:
+        """One chunk's ticks to the writer: their times [s] and their values' bytes."""
+        self._check()
+        seconds = struct.pack(f'<{len(times)}d', *times)
+        self.ring.put(self._HEADER.pack(len(times), len(seconds) + len(rows), self._SECONDS)
+                      + seconds + rows, self._alive)
 
     def finish(self) -> None:
-        """Tell the writer to end the bag, wait for it, and raise an error it met."""
+        """Tell the writer to end the bag, wait for its answer, and raise an error it met."""
         try:
-            self._write(self._HEADER.pack(0, 0))
+            self._write(b'F')
         except BrokenPipeError:
             pass
-        finally:
-            assert self.child.stdin is not None
-            self.child.stdin.close()
-            code = self.child.wait()
-        os.set_blocking(self._answers, True)
+        answer = '' if self.ring.words[2] else self._answer()
+        assert self.child.stdin is not None
+        self.child.stdin.close()
+        if answer.strip() == self._DONE:
+            self.child.wait()  # (it ends at once: os._exit after the footer)
+            return
+        if self._error is None and answer:
+            number, _, text = answer.partition(' ')
+            self._error = OSError(int(number), text.strip())
+        code = self.child.wait()
         self._check()
         if code != 0 and not self._reported:
             raise OSError(f'the bag writer process ended with exit code {code}')
 
 
-def serve() -> None:
+_spare: tuple[Any, _Ring] | None = None  # a writer process started ahead of its bag
+
+
+def _spawn() -> tuple[Any, _Ring]:
+    import subprocess
+    import sys
+    ring = _Ring.create()
+    package_root = str(Path(__file__).resolve().parents[1])  # this copy of the package
+    child = subprocess.Popen(
+        [sys.executable, '-c', f'import sys; sys.path.insert(0, {package_root!r}); '
+         f'from robot_control.bag_blocks import serve; serve({ring.fd})'],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0, pass_fds=(ring.fd,))
+    os.close(ring.fd)  # (the mapping stays)
+    return child, ring
+
+
+def start_writer_process() -> None:
+    """Start the next bag's writer process now, so that its start (a fresh Python importing
+    numpy, lz4 and mcap: about 0.3 s) overlaps the caller's own set-up instead of delaying
+    the bag's end. Idempotent; a spare nobody takes ends with this process."""
+    global _spare
+    if _spare is None or _spare[0].poll() is not None:
+        import atexit
+        _spare = _spawn()
+        atexit.register(_end_spare, _spare)
+
+
+def _take_spare_process() -> tuple[Any, _Ring]:
+    global _spare
+    spare, _spare = _spare, None
+    if spare is None or spare[0].poll() is not None:
+        spare = _spawn()
+    return spare
+
+
+def _end_spare(spare: tuple[Any, _Ring]) -> None:
+    """At exit: a spare never handed a bag sees its input close and ends."""
+    child = spare[0]
+    if spare is _spare and child.poll() is None:
+        child.stdin.close()
+        child.stdout.close()
+        child.wait()
+
+
+def serve(ring_fd: int) -> None:
     """The writer process's main (see ``_WriterProcess``)."""
     import pickle
+    import select
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # what writing a chunk needs, imported before the first chunk can come
+    import lz4.frame  # noqa: F401
+    import mcap.records  # noqa: F401
+    ring = _Ring(ring_fd)
     answers = os.dup(1)  # the answer pipe, only for answers: stray prints go to stderr
     os.dup2(2, 1)
 
-    def answer(error: OSError) -> None:
-        os.write(answers, f'{error.errno} {error.strerror}\n'.encode())
+    def answer(text: str) -> None:
+        os.write(answers, f'{text}\n'.encode())
 
     def read(size: int) -> bytes | None:
         data = bytearray()
@@ -425,24 +566,37 @@ def serve() -> None:
         return
     writer: TickBagWriter = pickle.loads(state)
     error: OSError | None = None
-    while (head := read(header.size)) is not None:
-        ticks, size = header.unpack(head)
-        if ticks == 0:
-            break
-        payload = read(size)
-        if payload is None:
-            break  # the other process died mid-chunk: that chunk is lost
-        if error is None:
-            data = np.frombuffer(payload, dtype=np.uint8)
-            times = data[:8 * ticks].view(np.int64)
+
+    def drain(upto: int) -> None:
+        nonlocal error
+        while int(ring.words[1]) < upto:
+            ticks, size, kind = header.unpack(ring.get(header.size))
+            data = np.frombuffer(ring.get(size), dtype=np.uint8)
+            if error is not None:
+                continue  # consumed (the loop never waits on a failed writer), not written
+            times = data[:8 * ticks].view(np.float64 if kind == _WriterProcess._SECONDS
+                                          else np.int64)
+            if kind == _WriterProcess._SECONDS:
+                times = nanoseconds_array(times)
             values = data[8 * ticks:].view(np.float64).reshape(ticks, -1)
             try:
                 writer._write_chunk(times, values)
             except OSError as failed:
                 error = failed
-                answer(failed)
+                ring.words[2] = failed.errno or 1
+                answer(f'{failed.errno} {failed.strerror}')
+    seen = 0  # chunks counted one poll ago: their bytes are surely in place by now
+    while not select.select([0], [], [], 0.005)[0]:
+        drain(seen)
+        seen = int(ring.words[0])
+    os.read(0, 1)  # 'F' (end the bag) or '' (the other process died): either way, end it
+    drain(int(ring.words[0]))  # (after a system call: every byte written is visible)
     try:
         writer.close()  # (in this process the writer has no writer process of its own)
     except OSError as failed:
         if error is None:
-            answer(failed)
+            error = failed
+            answer(f'{failed.errno} {failed.strerror}')
+    if error is None:
+        answer(_WriterProcess._DONE)
+    os._exit(0)  # the bag is complete: no interpreter teardown to wait for

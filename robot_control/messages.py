@@ -49,7 +49,7 @@ def nanoseconds(time: float) -> int:
     return int(round(time * 1e9))
 
 
-def nanoseconds_array(times: Sequence[float]) -> np.ndarray:
+def nanoseconds_array(times: Sequence[float] | np.ndarray) -> np.ndarray:
     """``nanoseconds`` of many times at once (int64): numpy's rint rounds half to even, as
     Python's round does."""
     return np.rint(np.asarray(times, dtype=float) * 1e9).astype(np.int64)

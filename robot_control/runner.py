@@ -15,7 +15,8 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from robot_control import messages as msgs
-from robot_control.bag_blocks import FixedShapeMessage, TickBagWriter, TickTopic
+from robot_control.bag_blocks import (FixedShapeMessage, TickBagWriter, TickTopic,
+                                      start_writer_process)
 from robot_control.controllers import CONTROLLERS, Controller
 from robot_control.errors import CommandError
 from robot_control.scenario import Scenario
@@ -111,7 +112,7 @@ class BagRecorder:
         if self.bag is None:
             self._start(self._messages(m, frame, joint_names, motor_names, reference,
                                        command, state))
-        parts = (m.voltage, m.position, m.velocity, m.effort, reference.position,
+        parts: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort, reference.position,
                  reference.velocity, reference.acceleration, *state.values(), command)
         if self.has_wrench:
             parts = (m.wrench, *parts)
@@ -154,8 +155,7 @@ class BagRecorder:
             # an int64 array has float64's size: its bytes would pass as wrong numbers
             # (the plant and the controllers give float64; checked once a chunk)
             rows[-1] = self._converted(self._last, times[-1])
-        values = np.frombuffer(b''.join(rows), dtype=np.float64).reshape(len(rows), -1)
-        self.bag.write_ticks(msgs.nanoseconds_array(times), values)
+        self.bag.write_rows(times, b''.join(rows))
 
     def close(self) -> None:
         """Finish the bag."""
@@ -185,6 +185,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
 
     The log keeps every tick, or with ``max_log_rows`` every k-th so that memory stays flat on
     a long run (the bag, when recorded, keeps every tick)."""
+    if record:
+        start_writer_process()  # (its start overlaps building the plant)
     plant, controller = build(scenario, edit)
     robot = plant.description
     dt = plant.parameters['control_period']

@@ -34,10 +34,11 @@ _BAD_STATE = basic_index(sorted((_BADQPOS, _BADQVEL, _BADQACC)))
 
 
 def validate_command(voltage: Any, names: Sequence[str]) -> np.ndarray:
-    """A finite vector with one voltage per motor, or CommandError saying what is wrong."""
+    """A finite vector with one voltage per motor, or CommandError saying what is wrong (the
+    caller's own array when it is one already: copy what must outlive it)."""
     if isinstance(voltage, np.ndarray) and voltage.shape == (len(names),) \
             and voltage.dtype == np.float64 and math.isfinite(sum(voltage.tolist())):
-        return voltage.copy()  # (a sum is not finite when a term is not, or beyond 1e308)
+        return voltage  # (a sum is not finite when a term is not, or beyond 1e308)
     try:
         command = np.asarray(voltage, dtype=float)
     except (TypeError, ValueError) as error:
@@ -282,15 +283,18 @@ class Plant:
         return self._qpos[self._encoder_qpos] * self._encoder_scale
 
     def command(self, voltage: Any) -> np.ndarray:
-        """Set the voltage held from now on; bad input is counted and the last one is kept."""
+        """Set the voltage held from now on, within the drives' +-V_max; bad input is counted
+        and the last one is kept."""
         try:
-            self._command = validate_command(voltage, self.joint_names)
+            checked = validate_command(voltage, self.joint_names)
         except CommandError as error:
             self.rejected_commands += 1
             self.last_rejection = str(error)
             raise
-        if self.fault:
-            self._command = np.zeros(self._n)
+        drive = self._drive
+        # the voltage limit holds for the whole period (a new array: the caller's may change)
+        self._command = np.zeros(self._n) if self.fault else np.minimum(
+            np.maximum(checked, drive.negative_voltage_limit), drive.voltage_limit)
         return self._command
 
     def hold_zero(self) -> None:
@@ -308,11 +312,12 @@ class Plant:
 
     def _integrate(self) -> None:
         model, data = self.model, self.data
-        period_end = data.time + self._period
+        now = data.time
+        period_end = now + self._period
         acting = bool(self.environments) and any(
-            e.acts_during(data.time, period_end) for e in self.environments)
+            e.acts_during(now, period_end) for e in self.environments)
         per_substep = (acting or self._limit_per_substep
-                       or data.time < self.load.start_time < period_end)
+                       or now < self.load.start_time < period_end)
         if self._tool_force_set and not acting:
             # no environment acts this period (switched off, or a push that is over)
             data.xfrc_applied[self._tool_body] = 0.0
@@ -338,9 +343,11 @@ class Plant:
 
     def _apply_drive_and_load(self) -> None:
         data = self.data
-        motor_speed = self._gear * self._qvel[self._motor_dof] \
-            if self._drive.any_current_limit else None
-        self._applied = current_limited_voltage(self._command, motor_speed, self._drive)
+        if self._drive.any_current_limit:  # (the voltage limit is in the command already)
+            self._applied = current_limited_voltage(
+                self._command, self._gear * self._qvel[self._motor_dof], self._drive)
+        else:
+            self._applied = self._command
         self._ctrl[:] = self._applied
         load = self.load.opposing(data.time)
         if load is not self._load_written:  # the load's arrays are fixed: written on change
@@ -373,7 +380,10 @@ class Plant:
     def measure(self) -> Measurement:
         """Sample the sensors at the current sim time."""
         data = self.data
-        position, velocity = self.encoders.read(self._shaft_angles(), data.time)
+        now = data.time
+        # (_shaft_angles, inline: once per tick)
+        position, velocity = self.encoders.read(
+            self._qpos[self._encoder_qpos] * self._encoder_scale, now)
         current = self._act[self._current_adr].copy()
         if self.current_noise > 0.0:
             current = current + self._rng.normal(0.0, self.current_noise, current.shape)
@@ -387,7 +397,7 @@ class Plant:
             else None
         # the time as a stamp carries it (integer ns), so a controller sees the very same float
         # here and behind ROS, where it reads the time from the header
-        time = stamped_seconds(data.time)
+        time = stamped_seconds(now)
         return Measurement(time, self.description.measured_names, position, velocity,
                            effort, current, self._applied, wrench)
 

@@ -175,3 +175,51 @@ def test_stamps_of_a_chunk_are_the_stamps_of_each_tick():
     times = np.concatenate([np.arange(5000) * 0.001, rng.uniform(0, 700, 5000),
                             (np.arange(100) + 0.5) * 1e-9])  # half-nanosecond ties
     assert list(msgs.nanoseconds_array(list(times))) == [msgs.nanoseconds(t) for t in times]
+
+
+def test_chunks_wrap_around_the_ring_to_the_writer_unchanged(tmp_path, monkeypatch):
+    from robot_control import bag_blocks
+    monkeypatch.setattr(bag_blocks._Ring, 'CAPACITY', 50_000)  # a few chunks: it wraps often
+    topics = [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in _samples()]
+    bags = []
+    for in_process in (True, False):
+        writer = TickBagWriter(tmp_path / f'{in_process}.mcap', topics, period=0.001,
+                               in_process=in_process)
+        n = 25 * writer.chunk_ticks + 11
+        values = np.random.default_rng(8).normal(size=(n, writer.n_values))
+        times = np.arange(n, dtype=np.int64) * 1_000_000
+        for start in range(0, n, 37):  # odd pieces: chunk boundaries fall anywhere
+            writer.write_ticks(times[start:start + 37], values[start:start + 37])
+        writer.close()
+        bags.append((tmp_path / f'{in_process}.mcap').read_bytes())
+    assert bags[0] == bags[1]
+
+
+def test_a_started_writer_process_is_the_one_the_next_bag_uses(tmp_path):
+    from robot_control import bag_blocks
+    bag_blocks.start_writer_process()
+    spare = bag_blocks._spare
+    bag_blocks.start_writer_process()  # idempotent: the same one
+    assert spare is not None and bag_blocks._spare is spare
+    topics = [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in _samples()]
+    writer = TickBagWriter(tmp_path / 'x.mcap', topics, period=0.001)
+    assert writer._process is not None and writer._process.child is spare[0]
+    assert bag_blocks._spare is None
+    writer.close()
+    assert spare[0].returncode == 0 and read_bag(tmp_path / 'x.mcap').summary
+
+
+def test_a_dead_writer_process_is_an_error_not_a_hang(tmp_path, monkeypatch):
+    from robot_control import bag_blocks
+    monkeypatch.setattr(bag_blocks._Ring, 'CAPACITY', 200_000)
+    topics = [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in _samples()]
+    writer = TickBagWriter(tmp_path / 'x.mcap', topics, period=0.001)
+    assert writer._process is not None
+    writer._process.child.kill()
+    writer._process.child.wait()
+    values = np.zeros((writer.chunk_ticks, writer.n_values))
+    with pytest.raises(OSError, match='writer process ended'):
+        for k in range(100):  # until the ring is full
+            writer.write_ticks(np.arange(writer.chunk_ticks, dtype=np.int64) + k, values)
+    with pytest.raises(OSError):
+        writer.close()
