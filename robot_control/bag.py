@@ -74,15 +74,10 @@ class _ChunkFlushedFile:
     loses only the chunk being filled. The summary is written once, at close; a file without
     it is still read record by record (``read_bag``) and ``recover_bag`` completes it."""
 
-    def __init__(self, path: Path, resume_at: int | None = None) -> None:
-        """A new file, or with ``resume_at`` the existing one, written on from that offset."""
+    def __init__(self, path: Path) -> None:
         self.closed = False
-        if resume_at is None:
-            self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-            self._position = 0
-        else:
-            self._fd = os.open(path, os.O_WRONLY)
-            self._position = os.lseek(self._fd, resume_at, os.SEEK_SET)
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._position = 0
 
     def write(self, data: Any) -> int:
         view = memoryview(data)

@@ -30,9 +30,11 @@ import numpy as np
 from robot_control.bag import _ChunkFlushedFile, message_definition
 from robot_control.messages import nanoseconds_array
 
-# what a crash can lose at most: one chunk, of this much sim time or this many bytes
+# what a crash can lose at most: one chunk, of this much sim time or this many bytes (mcap's
+# own default chunk size: a quarter second of ticks is less on every robot here, arm7's
+# 3.4 kB ticks included, so the loop hands over whole chunks)
 CHUNK_SECONDS = 0.25
-CHUNK_BYTES = 256 * 1024
+CHUNK_BYTES = 1 << 20
 
 _MESSAGE_OPCODE = 0x05
 _MESSAGE_INDEX_OPCODE = 0x07
@@ -112,17 +114,10 @@ class TickTopic:
 class TickBagWriter:
     """An MCAP bag (ROS 2 profile) written a chunk of ticks at a time, each tick one message
     on every topic, all stamped and logged at the tick's time; a chunk holds
-    ``CHUNK_SECONDS`` of ticks at ``period`` (at most ``CHUNK_BYTES``).
+    ``CHUNK_SECONDS`` of ticks at ``period`` (at most ``CHUNK_BYTES``). It writes in this
+    process; ``TickBagProcess`` runs one in a writer process."""
 
-    With ``in_process=False`` (the default) this process writes the header, schemas and
-    channels, and a writer process (``_WriterProcess``) builds, compresses and writes every
-    chunk and the summary, on another core: the loop that records only hands it the numbers.
-    A write error (a full disk) is raised by the next ``write_ticks`` or by ``close``. If
-    this process dies (kill -9), the writer still ends the bag with its summary; if both
-    die, the file ends without one (``bag.recover_bag``)."""
-
-    def __init__(self, path: str | Path, topics: Sequence[TickTopic], period: float,
-                 in_process: bool = False) -> None:
+    def __init__(self, path: str | Path, topics: Sequence[TickTopic], period: float) -> None:
         from mcap.data_stream import RecordBuilder
         from mcap.records import Channel, Header, Schema
         from mcap.well_known import SchemaEncoding
@@ -158,27 +153,6 @@ class TickBagWriter:
         self._layout()
         self.chunk_ticks = max(1, min(int(round(CHUNK_SECONDS / period)),
                                       CHUNK_BYTES // self.tick_size))
-        self._process: _WriterProcess | None = None
-        if not in_process:
-            self._file.close()  # the writer process writes the rest
-            self._process = _WriterProcess(self)
-
-    def __getstate__(self) -> dict[str, Any]:
-        """What the writer process needs: the layout and the summary so far, not the file."""
-        state = dict(self.__dict__)
-        for name in ('_file', '_process', '_records'):
-            state.pop(name, None)
-        state['_position'] = self._file.tell()
-        state['path'] = self.path.absolute()  # the writer process may run in another folder
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        from mcap.data_stream import RecordBuilder
-        position = state.pop('_position')
-        self.__dict__.update(state)
-        self._file = _ChunkFlushedFile(self.path, resume_at=position)
-        self._records = RecordBuilder()
-        self._process = None
 
     def _layout(self) -> None:
         """One tick as bytes: the template of each Message record in publishing order, and
@@ -211,24 +185,13 @@ class TickBagWriter:
     def write_ticks(self, times_ns: np.ndarray, values: np.ndarray) -> None:
         """Append ticks: ``times_ns`` (N,) int64, ``values`` (N, n_values) float64 -- every
         topic's values in order -- in chunks of at most ``chunk_ticks``."""
+        if values.shape[1:] != (self.n_values,):
+            raise ValueError(f'ticks of {values.shape[1:]} values, the topics hold '
+                             f'{self.n_values}')
         for start in range(0, len(times_ns), self.chunk_ticks):
             stop = start + self.chunk_ticks
-            times = np.ascontiguousarray(times_ns[start:stop], dtype=np.int64)
-            block = np.ascontiguousarray(values[start:stop], dtype=np.float64)
-            if self._process is not None:
-                self._process.send(times, block)
-            else:
-                self._write_chunk(times, block)
-
-    def write_rows(self, times: Sequence[float], rows: bytes) -> None:
-        """Append ticks given as their sim times [s] and their float64 values' bytes, row
-        after row (``BagRecorder``); the writer process gets them as they are and makes the
-        stamps itself (``nanoseconds_array``), so the loop only copies bytes."""
-        if self._process is None or len(times) > self.chunk_ticks:
-            values = np.frombuffer(rows, dtype=np.float64).reshape(len(times), -1)
-            self.write_ticks(nanoseconds_array(times), values)
-        elif times:
-            self._process.send_rows(times, rows)
+            self._write_chunk(np.ascontiguousarray(times_ns[start:stop], dtype=np.int64),
+                              np.ascontiguousarray(values[start:stop], dtype=np.float64))
 
     def _records_of(self, times_ns: np.ndarray, values: np.ndarray) -> bytes:
         """The Message records of ``len(times_ns)`` ticks (``values`` C-contiguous float64, as
@@ -293,9 +256,6 @@ class TickBagWriter:
         if self.closed:
             return
         self.closed = True
-        if self._process is not None:
-            self._process.finish()
-            return
         try:
             self._finish()
         finally:
@@ -335,6 +295,36 @@ class TickBagWriter:
                summary_crc=crc).write(self._records)
         self._file.write(self._records.end())
         self._file.write(b'\x89MCAP0\r\n')
+
+
+class TickBagProcess:
+    """A ``TickBagWriter`` in a writer process, on another core: the loop that records only
+    hands it each chunk's times and values (``write_rows``); the process encodes the topics'
+    shapes from the first tick's messages and writes the header, every chunk and the
+    summary. A write error (a full disk) is raised by the next ``write_rows`` or by
+    ``close``. If this process dies (kill -9), the writer still writes every chunk handed
+    over and ends the bag with its summary; if both die, the file ends without one
+    (``bag.recover_bag``)."""
+
+    def __init__(self, path: str | Path, samples: Sequence[tuple[str, str, dict[str, Any]]],
+                 period: float) -> None:
+        """``samples``: every topic's (name, message type, first message) in writing order."""
+        self.path = Path(path)
+        self.chunk_ticks = max(1, int(round(CHUNK_SECONDS / period)))  # what it hands over
+        self.closed = False
+        self._process = _WriterProcess((str(self.path.absolute()), list(samples), period))
+
+    def write_rows(self, times: Sequence[float], rows: bytes) -> None:
+        """Append ticks: their sim times [s] and their float64 values' bytes, row after row
+        (the writer makes the stamps, ``nanoseconds_array``, and the chunks)."""
+        if times:
+            self._process.send_rows(times, rows)
+
+    def close(self) -> None:
+        """Have the writer finish the bag; wait for it (idempotent)."""
+        if not self.closed:
+            self.closed = True
+            self._process.finish()
 
 
 class _Ring:
@@ -411,12 +401,12 @@ class _WriterProcess:
     writes every chunk handed over, then the summary). It ignores Ctrl-C (it gets the
     terminal's SIGINT too) and finishes on the closed pipe instead."""
 
-    # ticks in the chunk, bytes that follow, how the times come (_NANOSECONDS, _SECONDS)
-    _HEADER = struct.Struct('<qqq')
-    _NANOSECONDS, _SECONDS = 0, 1
+    _HEADER = struct.Struct('<q')  # the bytes that follow (on the pipe)
+    _CHUNK = struct.Struct('<qq')  # ticks in the chunk, bytes that follow (in the ring)
     _DONE = 'done'
 
-    def __init__(self, writer: TickBagWriter) -> None:
+    def __init__(self, arguments: tuple[Any, ...]) -> None:
+        """``arguments``: the path, the topics' samples and the period of its bag."""
         import pickle
         self._error: OSError | None = None
         self._reported = False
@@ -424,8 +414,8 @@ class _WriterProcess:
         assert self.child.stdin is not None and self.child.stdout is not None
         self._pipe = self.child.stdin.fileno()
         self._answers = self.child.stdout.fileno()
-        state = pickle.dumps(writer, protocol=pickle.HIGHEST_PROTOCOL)
-        self._write(self._HEADER.pack(-1, len(state), 0) + state)
+        state = pickle.dumps(arguments, protocol=pickle.HIGHEST_PROTOCOL)
+        self._write(self._HEADER.pack(len(state)) + state)
 
     def _write(self, data: bytes) -> None:
         view = memoryview(data)
@@ -456,19 +446,12 @@ class _WriterProcess:
             raise OSError(f'the bag writer process ended with exit code '
                           f'{self.child.returncode}')
 
-    def send(self, times_ns: np.ndarray, values: np.ndarray) -> None:
-        """One chunk's ticks to the writer."""
-        self._check()
-        self.ring.put(self._HEADER.pack(len(times_ns), times_ns.nbytes + values.nbytes,
-                                        self._NANOSECONDS)
-                      + times_ns.tobytes() + values.tobytes(), self._alive)
-
     def send_rows(self, times: Sequence[float], rows: bytes) -> None:
         """One chunk's ticks to the writer: their times [s] and their values' bytes."""
         self._check()
         seconds = struct.pack(f'<{len(times)}d', *times)
-        self.ring.put(self._HEADER.pack(len(times), len(seconds) + len(rows), self._SECONDS)
-                      + seconds + rows, self._alive)
+        self.ring.put(self._CHUNK.pack(len(times), len(seconds) + len(rows)) + seconds + rows,
+                      self._alive)
 
     def finish(self) -> None:
         """Tell the writer to end the bag, wait for its answer, and raise an error it met."""
@@ -537,13 +520,16 @@ def _end_spare(spare: tuple[Any, _Ring]) -> None:
 
 def serve(ring_fd: int) -> None:
     """The writer process's main (see ``_WriterProcess``)."""
+    import errno
     import pickle
     import select
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # what writing a chunk needs, imported before the first chunk can come
+    # what the bag needs (the topics' encoders, the records, lz4), imported before it comes
     import lz4.frame  # noqa: F401
+    import mcap.data_stream  # noqa: F401
     import mcap.records  # noqa: F401
+    import mcap_ros2._dynamic  # noqa: F401
     ring = _Ring(ring_fd)
     answers = os.dup(1)  # the answer pipe, only for answers: stray prints go to stderr
     os.dup2(2, 1)
@@ -559,32 +545,40 @@ def serve(ring_fd: int) -> None:
                 return None
             data += part
         return bytes(data)
-    header = _WriterProcess._HEADER
+    header, chunk = _WriterProcess._HEADER, _WriterProcess._CHUNK
     first = read(header.size)
-    state = None if first is None else read(header.unpack(first)[1])
-    if state is None:  # the other process died before it handed the writer over
+    state = None if first is None else read(header.unpack(first)[0])
+    if state is None:  # the other process died before it handed the bag over
         return
-    writer: TickBagWriter = pickle.loads(state)
+    path, samples, period = pickle.loads(state)
     error: OSError | None = None
 
-    def drain(upto: int) -> None:
+    def failed(problem: OSError) -> None:
         nonlocal error
+        error = problem
+        ring.words[2] = problem.errno or 1
+        answer(f'{problem.errno or 1} {problem.strerror or problem}')
+    writer: TickBagWriter | None = None
+    try:
+        writer = TickBagWriter(path, [TickTopic(topic, FixedShapeMessage(msgtype, sample))
+                                      for topic, msgtype, sample in samples], period)
+    except OSError as problem:
+        failed(problem)
+
+    def drain(upto: int) -> None:
         while int(ring.words[1]) < upto:
-            ticks, size, kind = header.unpack(ring.get(header.size))
+            ticks, size = chunk.unpack(ring.get(chunk.size))
             data = np.frombuffer(ring.get(size), dtype=np.uint8)
-            if error is not None:
+            if error is not None or writer is None:
                 continue  # consumed (the loop never waits on a failed writer), not written
-            times = data[:8 * ticks].view(np.float64 if kind == _WriterProcess._SECONDS
-                                          else np.int64)
-            if kind == _WriterProcess._SECONDS:
-                times = nanoseconds_array(times)
+            times = nanoseconds_array(data[:8 * ticks].view(np.float64))
             values = data[8 * ticks:].view(np.float64).reshape(ticks, -1)
             try:
-                writer._write_chunk(times, values)
-            except OSError as failed:
-                error = failed
-                ring.words[2] = failed.errno or 1
-                answer(f'{failed.errno} {failed.strerror}')
+                writer.write_ticks(times, values)
+            except OSError as problem:
+                failed(problem)
+            except ValueError as problem:  # rows of another length than the topics hold
+                failed(OSError(errno.EINVAL, str(problem)))
     seen = 0  # chunks counted one poll ago: their bytes are surely in place by now
     while not select.select([0], [], [], 0.005)[0]:
         drain(seen)
@@ -592,11 +586,11 @@ def serve(ring_fd: int) -> None:
     os.read(0, 1)  # 'F' (end the bag) or '' (the other process died): either way, end it
     drain(int(ring.words[0]))  # (after a system call: every byte written is visible)
     try:
-        writer.close()  # (in this process the writer has no writer process of its own)
-    except OSError as failed:
+        if writer is not None:
+            writer.close()
+    except OSError as problem:
         if error is None:
-            error = failed
-            answer(f'{failed.errno} {failed.strerror}')
+            failed(problem)
     if error is None:
         answer(_WriterProcess._DONE)
     os._exit(0)  # the bag is complete: no interpreter teardown to wait for

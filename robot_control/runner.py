@@ -15,8 +15,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from robot_control import messages as msgs
-from robot_control.bag_blocks import (FixedShapeMessage, TickBagWriter, TickTopic,
-                                      start_writer_process)
+from robot_control.bag_blocks import TickBagProcess, start_writer_process
 from robot_control.controllers import CONTROLLERS, Controller
 from robot_control.errors import CommandError
 from robot_control.scenario import Scenario
@@ -72,7 +71,7 @@ class BagRecorder:
         self.state = msgs.state_topic(controller)
         self.source = f'/{controller}'
         self.has_wrench = has_wrench
-        self.bag: TickBagWriter | None = None
+        self.bag: TickBagProcess | None = None
         self._times: list[float] = []
         self._rows: list[bytes] = []  # each tick's values, until its chunk is written
         self._last: tuple[Any, ...] = ()  # the last tick's arrays
@@ -109,13 +108,14 @@ class BagRecorder:
              state: Mapping[str, np.ndarray]) -> None:
         """Record one tick (the first one fixes every topic's message shape)."""
         m = measurement
-        if self.bag is None:
-            self._start(self._messages(m, frame, joint_names, motor_names, reference,
-                                       command, state))
-        parts: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort, reference.position,
-                 reference.velocity, reference.acceleration, *state.values(), command)
+        parts: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort,
+                                  reference.position, reference.velocity,
+                                  reference.acceleration, *state.values(), command)
         if self.has_wrench:
             parts = (m.wrench, *parts)
+        if self.bag is None:
+            self._start(self._messages(m, frame, joint_names, motor_names, reference,
+                                       command, state), parts)
         try:
             row = b''.join(parts)  # the arrays' own bytes: contiguous float64, as a rule
         except (BufferError, TypeError):  # an array that is not contiguous
@@ -128,11 +128,10 @@ class BagRecorder:
         if len(self._rows) == self._chunk_ticks:
             self.flush()
 
-    def _start(self, messages: list[tuple[str, str, dict[str, Any]]]) -> None:
-        self.bag = TickBagWriter(self.path, [
-            TickTopic(topic, FixedShapeMessage(msgtype, message))
-            for topic, msgtype, message in messages], self.period)
-        self._row_bytes = 8 * self.bag.n_values
+    def _start(self, messages: list[tuple[str, str, dict[str, Any]]],
+               parts: tuple[Any, ...]) -> None:
+        self.bag = TickBagProcess(self.path, messages, self.period)
+        self._row_bytes = 8 * sum(np.size(part) for part in parts)
         self._chunk_ticks = self.bag.chunk_ticks
 
     def _converted(self, parts: tuple[Any, ...], time: float) -> bytes:

@@ -9,7 +9,8 @@ import pytest
 
 from robot_control import messages as msgs
 from robot_control.bag import read_bag
-from robot_control.bag_blocks import FixedShapeMessage, TickBagWriter, TickTopic, _encoder
+from robot_control.bag_blocks import (FixedShapeMessage, TickBagProcess, TickBagWriter,
+                                      TickTopic, _encoder)
 from robot_control.runner import run
 from robot_control.scenario import load_scenario
 from robot_control.signals import Measurement, ReferenceSample
@@ -156,18 +157,32 @@ def test_a_recorded_run_holds_every_tick_of_every_topic(tmp_path, name):
     assert np.array_equal([m.message.position for m in states], log.position)
 
 
+def _both_ways(tmp_path, n_of, piece: int | None = None, seed: int = 5) -> list[bytes]:
+    """The same ticks written by a TickBagWriter here and by a TickBagProcess, ``piece``
+    ticks at a time (default: a chunk's worth): both files' bytes."""
+    samples = _samples()
+    writer = TickBagWriter(tmp_path / 'here.mcap',
+                           [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in samples],
+                           period=0.001)
+    n = n_of(writer.chunk_ticks)
+    values = np.random.default_rng(seed).normal(size=(n, writer.n_values))
+    times = np.arange(n) * 0.001
+    process = TickBagProcess(tmp_path / 'process.mcap', samples, period=0.001)
+    piece = piece or process.chunk_ticks
+    for start in range(0, n, piece):  # (a piece is a chunk, or several, in both)
+        writer.write_ticks(msgs.nanoseconds_array(times[start:start + piece]),
+                           values[start:start + piece])
+    writer.close()
+    for start in range(0, n, piece):
+        process.write_rows(list(times[start:start + piece]), values[start:start + piece]
+                           .tobytes())
+    process.close()
+    return [(tmp_path / name).read_bytes() for name in ('here.mcap', 'process.mcap')]
+
+
 def test_the_writer_process_writes_the_bytes_this_process_would(tmp_path):
-    topics = [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in _samples()]
-    bags = []
-    for in_process in (True, False):
-        writer = TickBagWriter(tmp_path / f'{in_process}.mcap', topics, period=0.001,
-                               in_process=in_process)
-        n = 2 * writer.chunk_ticks + 3
-        values = np.random.default_rng(5).normal(size=(n, writer.n_values))
-        writer.write_ticks(np.arange(n, dtype=np.int64) * 1_000_000, values)
-        writer.close()
-        bags.append((tmp_path / f'{in_process}.mcap').read_bytes())
-    assert bags[0] == bags[1] and len(bags[0]) > 10_000
+    here, process = _both_ways(tmp_path, lambda chunk: 2 * chunk + 3)
+    assert here == process and len(here) > 10_000
 
 
 def test_stamps_of_a_chunk_are_the_stamps_of_each_tick():
@@ -180,19 +195,9 @@ def test_stamps_of_a_chunk_are_the_stamps_of_each_tick():
 def test_chunks_wrap_around_the_ring_to_the_writer_unchanged(tmp_path, monkeypatch):
     from robot_control import bag_blocks
     monkeypatch.setattr(bag_blocks._Ring, 'CAPACITY', 50_000)  # a few chunks: it wraps often
-    topics = [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in _samples()]
-    bags = []
-    for in_process in (True, False):
-        writer = TickBagWriter(tmp_path / f'{in_process}.mcap', topics, period=0.001,
-                               in_process=in_process)
-        n = 25 * writer.chunk_ticks + 11
-        values = np.random.default_rng(8).normal(size=(n, writer.n_values))
-        times = np.arange(n, dtype=np.int64) * 1_000_000
-        for start in range(0, n, 37):  # odd pieces: chunk boundaries fall anywhere
-            writer.write_ticks(times[start:start + 37], values[start:start + 37])
-        writer.close()
-        bags.append((tmp_path / f'{in_process}.mcap').read_bytes())
-    assert bags[0] == bags[1]
+    monkeypatch.setattr(bag_blocks, '_spare', None)  # (a spare has a ring of its own size)
+    here, process = _both_ways(tmp_path, lambda chunk: 25 * chunk + 11, piece=37, seed=8)
+    assert here == process
 
 
 def test_a_started_writer_process_is_the_one_the_next_bag_uses(tmp_path):
@@ -201,25 +206,29 @@ def test_a_started_writer_process_is_the_one_the_next_bag_uses(tmp_path):
     spare = bag_blocks._spare
     bag_blocks.start_writer_process()  # idempotent: the same one
     assert spare is not None and bag_blocks._spare is spare
-    topics = [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in _samples()]
-    writer = TickBagWriter(tmp_path / 'x.mcap', topics, period=0.001)
-    assert writer._process is not None and writer._process.child is spare[0]
-    assert bag_blocks._spare is None
-    writer.close()
+    bag = TickBagProcess(tmp_path / 'x.mcap', _samples(), period=0.001)
+    assert bag._process.child is spare[0] and bag_blocks._spare is None
+    bag.close()
     assert spare[0].returncode == 0 and read_bag(tmp_path / 'x.mcap').summary
 
 
 def test_a_dead_writer_process_is_an_error_not_a_hang(tmp_path, monkeypatch):
     from robot_control import bag_blocks
     monkeypatch.setattr(bag_blocks._Ring, 'CAPACITY', 200_000)
-    topics = [TickTopic(t, FixedShapeMessage(m, s)) for t, m, s in _samples()]
-    writer = TickBagWriter(tmp_path / 'x.mcap', topics, period=0.001)
-    assert writer._process is not None
-    writer._process.child.kill()
-    writer._process.child.wait()
-    values = np.zeros((writer.chunk_ticks, writer.n_values))
+    monkeypatch.setattr(bag_blocks, '_spare', None)
+    bag = TickBagProcess(tmp_path / 'x.mcap', _samples(), period=0.001)
+    bag._process.child.kill()
+    bag._process.child.wait()
+    rows = np.zeros((bag.chunk_ticks, 25)).tobytes()
     with pytest.raises(OSError, match='writer process ended'):
         for k in range(100):  # until the ring is full
-            writer.write_ticks(np.arange(writer.chunk_ticks, dtype=np.int64) + k, values)
+            bag.write_rows([0.001 * k] * bag.chunk_ticks, rows)
     with pytest.raises(OSError):
-        writer.close()
+        bag.close()
+
+
+def test_rows_of_another_length_than_the_topics_are_a_recording_error(tmp_path):
+    bag = TickBagProcess(tmp_path / 'x.mcap', _samples(), period=0.001)
+    bag.write_rows([0.0, 0.001], np.zeros((2, 5)).tobytes())  # the topics hold 25 values
+    with pytest.raises(OSError, match='values, the topics hold 25'):
+        bag.close()
