@@ -393,13 +393,14 @@ class _Ring:
 
 
 class _WriterProcess:
-    """The process that writes a ``TickBagWriter``'s chunks and summary: a fresh Python
-    (``serve``) handed first the pickled writer over a pipe, then every chunk through a
-    shared ``_Ring``. It answers on another pipe only once: a write error (errno and text,
-    also flagged in the ring) or, after the footer, that the bag is complete. It ends the bag
-    when told to, or when the pipe closes because this process died (kill -9: it still
-    writes every chunk handed over, then the summary). It ignores Ctrl-C (it gets the
-    terminal's SIGINT too) and finishes on the closed pipe instead."""
+    """The process that writes a ``TickBagProcess``'s bag: a fresh Python (``serve``)
+    handed first, over a pipe, the bag's path, its topics' first messages and the period,
+    then every chunk through a shared ``_Ring``, which it polls every 5 ms. It answers on
+    another pipe only once: a write error (errno and text, also flagged in the ring) or,
+    after the footer, that the bag is complete. It ends the bag when told to, or when the
+    pipe closes because this process died (kill -9: it still writes every chunk handed
+    over, then the summary). It ignores Ctrl-C (it gets the terminal's SIGINT too) and
+    finishes on the closed pipe instead."""
 
     _HEADER = struct.Struct('<q')  # the bytes that follow (on the pipe)
     _CHUNK = struct.Struct('<qq')  # ticks in the chunk, bytes that follow (in the ring)
