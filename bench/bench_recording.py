@@ -12,6 +12,7 @@ ticks per second, next to reading and decoding the same bag with mcap's reader a
 
 from __future__ import annotations
 
+import gc
 import subprocess
 import sys
 import tempfile
@@ -59,10 +60,12 @@ def replay_rates(bag: Path) -> tuple[float, float, float]:
     return report.ticks, report.ticks / ours, report.ticks / bare
 
 
-def paired_tick_cost(ticks: int, folder: Path) -> tuple[float, float]:
+def paired_tick_cost(ticks: int, folder: Path, block: int = 1000) -> tuple[float, float]:
     """(plain, recorded) microseconds per tick of the runner's loop body, two copies of the
-    scenario stepped in turn in this process -- one recorded -- so that both see the machine
-    at the same moment: the cost of recording a tick without the drift between runs."""
+    scenario stepped in turn in this process, ``block`` ticks at a time -- one recorded, into
+    one bag of all its ticks -- so that both see the machine at the same moments: the cost of
+    recording without the drift between runs."""
+    from robot_control.bag_blocks import start_writer_process
     from robot_control.runner import BagRecorder, build
     from robot_control.scenario import load_scenario
     scenario = load_scenario(CONFIG)
@@ -70,30 +73,39 @@ def paired_tick_cost(ticks: int, folder: Path) -> tuple[float, float]:
     for recorded in (False, True):
         plant, controller = build(scenario)
         robot, dt = plant.description, plant.parameters['control_period']
+        if recorded:
+            start_writer_process()
         recorder = BagRecorder(folder / 'paired.mcap', scenario.controller_name,
                                robot.has_ft_sensor, dt) if recorded else None
         recorders.append(recorder)
 
-        def tick(plant=plant, controller=controller, robot=robot, dt=dt,
-                 recorder=recorder) -> None:
-            measurement = plant.measure()
-            reference = controller.reference(measurement.time)
-            command = controller.step(measurement, reference, dt)
-            plant.command(command)
-            if recorder is not None:
-                recorder.tick(measurement, robot.ft_frame, robot.joint_names,
-                              robot.motor_joint_names, reference, command,
-                              controller.last_state)
-            plant.step()
-        loops.append(tick)
+        def steps(count: int, plant=plant, controller=controller, robot=robot, dt=dt,
+                  recorder=recorder) -> None:
+            for _ in range(count):
+                measurement = plant.measure()
+                reference = controller.reference(measurement.time)
+                command = controller.step(measurement, reference, dt)
+                plant.command(command)
+                if recorder is not None:
+                    recorder.tick(measurement, robot.ft_frame, robot.joint_names,
+                                  robot.motor_joint_names, reference, command,
+                                  controller.last_state)
+                plant.step()
+        loops.append(steps)
     spent = [0.0, 0.0]
     clock = time.perf_counter
-    for _ in range(ticks):
-        for which, tick in enumerate(loops):
-            start = clock()
-            tick()
-            spent[which] += clock() - start
-    recorders[1].close()
+    gc.disable()  # as runner.run does
+    try:
+        for start in range(0, ticks, block):
+            for which, steps in enumerate(loops):
+                began = clock()
+                steps(min(block, ticks - start))
+                spent[which] += clock() - began
+        began = clock()
+        recorders[1].close()
+        spent[1] += clock() - began
+    finally:
+        gc.enable()
     return spent[0] / ticks * 1e6, spent[1] / ticks * 1e6
 
 
@@ -118,10 +130,11 @@ def rows(quick: bool = False, durations: list[float] | None = None) -> list[Row]
         out.append(Row('peak memory, recorded run', f'{durations[-1]:g} s vs {durations[0]:g} s',
                        f'{memory[-1]:.0f} MB', f'{memory[0]:.0f} MB', memory[0] / memory[-1],
                        '>= 0.83 (within 20 %)'))
-        plain_us, recorded_us = paired_tick_cost(5_000 if quick else 30_000, Path(folder))
-        out.append(Row('recording, one tick', 'paired in one process', f'{recorded_us:.1f} us',
-                       f'{plain_us:.1f} us unrecorded', plain_us / recorded_us,
-                       '>= 0.95 (<= 5 % overhead)'))
+        paired = durations[-1]
+        plain_us, recorded_us = paired_tick_cost(int(round(paired / 0.001)), Path(folder))
+        out.append(Row('recording, one tick', f'paired in one process, {paired:g} s of sim',
+                       f'{recorded_us:.1f} us', f'{plain_us:.1f} us unrecorded',
+                       plain_us / recorded_us, '>= 0.95 (<= 5 % overhead)'))
         ticks, ours, bare = replay_rates(Path(folder) / f'run{durations[0]:g}.mcap')
         out.append(Row('replay', f'{durations[0]:g} s bag, {ticks} ticks',
                        f'{ours:.0f} ticks/s', f'{bare:.0f} ticks/s (mcap read + decode)',
