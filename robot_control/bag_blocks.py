@@ -476,6 +476,7 @@ class _WriterProcess:
 
 
 _spare: tuple[Any, _Ring] | None = None  # a writer process started ahead of its bag
+_spare_owner = 0  # the process that started it (a forked child must not take it over)
 
 
 def _spawn() -> tuple[Any, _Ring]:
@@ -495,17 +496,17 @@ def start_writer_process() -> None:
     """Start the next bag's writer process now, so that its start (a fresh Python importing
     numpy, lz4 and mcap: about 0.3 s) overlaps the caller's own set-up instead of delaying
     the bag's end. Idempotent; a spare nobody takes ends with this process."""
-    global _spare
-    if _spare is None or _spare[0].poll() is not None:
+    global _spare, _spare_owner
+    if _spare is None or _spare_owner != os.getpid() or _spare[0].poll() is not None:
         import atexit
-        _spare = _spawn()
+        _spare, _spare_owner = _spawn(), os.getpid()
         atexit.register(_end_spare, _spare)
 
 
 def _take_spare_process() -> tuple[Any, _Ring]:
     global _spare
     spare, _spare = _spare, None
-    if spare is None or spare[0].poll() is not None:
+    if spare is None or _spare_owner != os.getpid() or spare[0].poll() is not None:
         spare = _spawn()
     return spare
 
@@ -513,7 +514,7 @@ def _take_spare_process() -> tuple[Any, _Ring]:
 def _end_spare(spare: tuple[Any, _Ring]) -> None:
     """At exit: a spare never handed a bag sees its input close and ends."""
     child = spare[0]
-    if spare is _spare and child.poll() is None:
+    if spare is _spare and _spare_owner == os.getpid() and child.poll() is None:
         child.stdin.close()
         child.stdout.close()
         child.wait()

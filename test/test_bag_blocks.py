@@ -1,6 +1,7 @@
 """Block recording (bag_blocks): every message byte-identical to the ROS 2 CDR encoder's, and
 the file a standard MCAP reader opens through its summary, chunk and message indexes."""
 
+import os
 import struct
 
 import lz4.frame
@@ -232,3 +233,23 @@ def test_rows_of_another_length_than_the_topics_are_a_recording_error(tmp_path):
     bag.write_rows([0.0, 0.001], np.zeros((2, 5)).tobytes())  # the topics hold 25 values
     with pytest.raises(OSError, match='values, the topics hold 25'):
         bag.close()
+
+
+def test_a_forked_process_starts_its_own_writer_not_its_parents(tmp_path):
+    from robot_control import bag_blocks
+    bag_blocks.start_writer_process()
+    parents = bag_blocks._spare
+    assert parents is not None
+    pid = os.fork()
+    if pid == 0:  # the child: a bag of its own, through a writer of its own
+        code = 1
+        try:
+            bag = TickBagProcess(tmp_path / 'child.mcap', _samples(), period=0.001)
+            code = 0 if bag._process.child is not parents[0] else 2
+            bag.close()
+        finally:
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    assert bag_blocks._spare is parents and parents[0].poll() is None  # still the parent's
+    assert read_bag(tmp_path / 'child.mcap').summary
