@@ -30,16 +30,25 @@ LATEST = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Measurements and commands: reliable and volatile (nothing stale is ever acted on; a late
 # controller gets the measurement the simulator waits on from its periodic re-publication).
-# A reliable writer only redelivers what its history still holds, so publishers keep a
-# second of samples at 1 kHz for a slow reader such as the recorder (which reads as deep);
-# controllers read shallow, to act on fresh data.
+# A reliable writer only redelivers what its history still holds, so publishers keep five
+# seconds of samples at a lockstep graph's 2000 ticks a second for a reader that missed some
+# (a recorder starved of CPU for a moment: 1000 lost 255 commands in a row under load);
+# controllers read shallow, to act on fresh data, and the recorder reads everything
+# (RECORDING).
+PUBLISHED_DEPTH = 10_000
 STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                     reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.VOLATILE)
-PUBLISHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+PUBLISHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PUBLISHED_DEPTH,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
-RECORDING = PUBLISHED
+# The recorder reads everything it is sent: a reader's KEEP_LAST queue drops the oldest
+# message once the node falls that far behind, which a lockstep graph running at a few
+# thousand ticks a second on two cores does to a recorder in Python. KEEP_ALL keeps them all;
+# while it lags, its queue grows, and it drains before closing (RecorderNode.drain).
+RECORDING = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
 # A controller's commands: as PUBLISHED, and the writer asserts its liveliness every
 # COMMAND_LEASE, so sim_bridge notices a dead controller (kill -9) within that lease instead of
 # DDS's participant lease (10 s with Cyclone's default). The subscriber asks for no lease, so
@@ -50,7 +59,7 @@ COMMAND_LEASE = 0.25
 # no sooner than this many wall seconds after creating their publishers, so a recorder started
 # before the graph sees the run from t = 0. Timing only; the numbers never depend on it.
 DISCOVERY_SETTLE = 1.0
-COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PUBLISHED_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE,
                       liveliness=LivelinessPolicy.AUTOMATIC,
