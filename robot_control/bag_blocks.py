@@ -423,21 +423,27 @@ class _WriterProcess:
         while view:
             view = view[os.write(self._pipe, view):]
 
-    def _answer(self) -> str:
-        """The writer's one answer (blocks until it comes or the writer is gone)."""
+    def _read_answer(self) -> bool:
+        """Read the writer's one answer (blocks until it comes or the writer is gone): True for
+        a complete bag; an error it met is kept in ``_error``."""
         answer = b''
         while not answer.endswith(b'\n'):
             part = os.read(self._answers, 4096)
             if not part:
                 break
             answer += part
-        return answer.decode()
+        text = answer.decode().strip()
+        if text and text != self._DONE and self._error is None:
+            number, _, reason = text.partition(' ')
+            self._error = OSError(int(number), reason)
+        return text == self._DONE
 
     def _check(self) -> None:
         """Raise the writer's error once, as the OSError it met."""
         if self._error is None and self.ring.words[2]:
-            number, _, text = self._answer().partition(' ')
-            self._error = OSError(int(number or self.ring.words[2]), text.strip())
+            self._read_answer()
+            if self._error is None:  # (flagged, but its text never came)
+                self._error = OSError(int(self.ring.words[2]), 'the bag writer failed')
         if self._error is not None and not self._reported:
             self._reported = True
             raise self._error
@@ -460,16 +466,12 @@ class _WriterProcess:
             self._write(b'F')
         except BrokenPipeError:
             pass
-        answer = '' if self.ring.words[2] else self._answer()
+        complete = self._read_answer()  # (after an error already read: the pipe's end)
         assert self.child.stdin is not None
         self.child.stdin.close()
-        if answer.strip() == self._DONE:
-            self.child.wait()  # (it ends at once: os._exit after the footer)
+        code = self.child.wait()  # (at once: it leaves with os._exit after the footer)
+        if complete:
             return
-        if self._error is None and answer:
-            number, _, text = answer.partition(' ')
-            self._error = OSError(int(number), text.strip())
-        code = self.child.wait()
         self._check()
         if code != 0 and not self._reported:
             raise OSError(f'the bag writer process ended with exit code {code}')

@@ -44,23 +44,23 @@ def motor_params_from_model(model: 'mujoco.MjModel', actuator: int, current_limi
     )
 
 
-def current_limited_voltage(voltage: np.ndarray, motor_speed: np.ndarray | None,
+def voltage_limited(voltage: np.ndarray, params: 'DriveArrays') -> np.ndarray:
+    """The drive's voltage limit: ``voltage`` clamped to +-V_max (a new array)."""
+    return np.minimum(np.maximum(voltage, params.negative_voltage_limit), params.voltage_limit)
+
+
+def current_limited_voltage(voltage: np.ndarray, motor_speed: np.ndarray,
                             params: 'DriveArrays') -> np.ndarray:
-    """The drive's limits: clamp to +-V_max, then to the window that keeps |i| <= I_max.
+    """The drive's current limit on a ``voltage_limited`` command: clamped to the window that
+    keeps |i| <= I_max on the motors that have one.
 
     In steady state i = (V - K_b w) / R, so V in [K_b w - R I_max, K_b w + R I_max] bounds the
-    current; with L / R = 0.1 ms the current settles inside one 1 ms step. ``motor_speed``
-    is needed only when a motor has a current limit.
+    current; with L / R = 0.1 ms the current settles inside one 1 ms step.
     """
-    applied = np.minimum(np.maximum(voltage, params.negative_voltage_limit),
-                         params.voltage_limit)
-    if params.any_current_limit:
-        assert motor_speed is not None
-        emf = params.back_emf_constant * motor_speed
-        low = np.where(params.limited, emf - params.current_span, -np.inf)
-        high = np.where(params.limited, emf + params.current_span, np.inf)
-        applied = np.minimum(np.maximum(applied, low), high)
-    return applied
+    emf = params.back_emf_constant * motor_speed
+    low = np.where(params.limited, emf - params.current_span, -np.inf)
+    high = np.where(params.limited, emf + params.current_span, np.inf)
+    return np.minimum(np.maximum(voltage, low), high)
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from robot_control.errors import CommandError, ConfigError
 from robot_control.messages import stamped_seconds, torque_per_amp
 from robot_control.signals import Measurement, basic_index
 from sim_bridge.environment import LoadTorque, Push, RailMass, Table, ToolEnvironment, Wall
-from sim_bridge.motors import DriveArrays, current_limited_voltage
+from sim_bridge.motors import DriveArrays, current_limited_voltage, voltage_limited
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.robots import (ENCODER_SUFFIX, LOAD_ENCODER_SUFFIX, build_robot)
 from sim_bridge.sensors import Encoders
@@ -291,10 +291,9 @@ class Plant:
             self.rejected_commands += 1
             self.last_rejection = str(error)
             raise
-        drive = self._drive
         # the voltage limit holds for the whole period (a new array: the caller's may change)
-        self._command = np.zeros(self._n) if self.fault else np.minimum(
-            np.maximum(checked, drive.negative_voltage_limit), drive.voltage_limit)
+        self._command = np.zeros(self._n) if self.fault else voltage_limited(checked,
+                                                                             self._drive)
         return self._command
 
     def hold_zero(self) -> None:
