@@ -316,7 +316,10 @@ def test_recorder_leaves_a_readable_bag(ros_graph, tmp_path, stop):
     recorder = ros_graph.start('robot_control.nodes.recorder', '-p', f'output:={bag}',
                                '-p', 'chunk_size:=4096', '-p', 'use_sim_time:=true')
     ros_graph.wait_for_node('recorder')
-    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'))
+    # paced at 1 kHz: the claim is about the file, so the recorder must have taken what the
+    # graph sent; in lockstep a fast machine runs the graph at 2000+ ticks/s, ahead of a
+    # Python recorder, and what still waits in its DDS queue when it is killed is not a chunk
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'), '-p', 'mode:=realtime')
     states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
     ros_graph.spin_until(lambda: states.last_stamp() > 1.0, 30, '1 s of sim time')
