@@ -351,9 +351,16 @@ def test_controller_follows_a_joint_trajectory_on_its_reference_topic(ros_graph)
                                                 '/joint_pid_controller/reference', STREAM)
     ros_graph.spin_until(lambda: publisher.get_subscription_count() > 0 and
                          states.last_stamp() > 0.2, 20, 'the loop to run')
+    # paused while the trajectory is handed over, so that its start is still ahead of sim
+    # time when the controller takes it (a fast lockstep graph runs 0.3 s of sim in 0.15 s)
+    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True)).success
+    ros_graph.spin_for(0.3)
     start = states.last_stamp() + 0.3
     sec, nanosec = int(start), int(round((start - int(start)) * 1e9))
     publisher.publish(_trajectory(sec, nanosec))
+    ros_graph.spin_until(lambda: 'following a trajectory' in
+                         ros_graph.log('joint_pid_controller'), 10, 'the trajectory taken')
+    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
     ros_graph.spin_until(lambda: states.last_stamp() > start + 0.6, 20, 'the trajectory')
     for message in desired.messages:
         t = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
