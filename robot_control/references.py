@@ -43,23 +43,27 @@ class ReferenceSignal:
         self.duration = float(values['reference.duration'])
         self._quintic = quintic_coefficients(self.offset, self.offset + self.amplitude,
                                              self.duration)
+        # the sine's scalars, as 0-d arrays: numpy multiplies an array by one in about half
+        # the time it takes for a Python float (the same product, bit for bit)
+        self._sine, self._cosine = np.zeros(()), np.zeros(())
 
     def sample(self, time: float) -> ReferenceSample:
         """q_d, qd_d, qdd_d at ``time`` (exact derivatives); do not modify the arrays."""
         tau = time - self.start_time
         if tau < 0.0:
             return self._rest
+        if self.kind == 'sine':  # the one that changes every tick: first, and inline
+            # sine_reference's law, on scalars first (math is cheaper than numpy for one value)
+            w, sine, cosine, amplitude = self.frequency, self._sine, self._cosine, self.amplitude
+            value = math.sin(w * tau)
+            sine[()], cosine[()] = value, w * math.cos(w * tau)
+            position = self.offset + amplitude * sine
+            sine[()] = -w * w * value
+            return ReferenceSample(position, amplitude * cosine, amplitude * sine)
         return self._after_start(tau)
 
     def _after_start(self, tau: float) -> ReferenceSample:
         kind = self.kind
-        if kind == 'sine':  # the one that changes every tick: tested first
-            # sine_reference's law, on scalars first (math is cheaper than numpy for one value)
-            w = self.frequency
-            sine, cosine = math.sin(w * tau), math.cos(w * tau)
-            amplitude = self.amplitude
-            return ReferenceSample(self.offset + amplitude * sine, amplitude * (w * cosine),
-                                   amplitude * (-w * w * sine))
         if kind == 'constant':
             return self._rest
         if kind == 'step' or (kind == 'quintic' and tau >= self.duration):

@@ -96,6 +96,10 @@ class Plant:
         desc = self.description
         self._n = desc.n_joints
         self._drive = DriveArrays.from_params(list(desc.motors))
+        self._command_shape = (self._n,)
+        # the window inside every drive's +-V_max: a command in it is its own limited value
+        self._inside_limits = (float(self._drive.negative_voltage_limit.max()),
+                               float(self._drive.voltage_limit.min()))
         # the current limit depends on the motor speed: applied every substep
         self._limit_per_substep = self.substeps > 1 and self._drive.any_current_limit
         self._torque_per_amp = torque_per_amp(desc.motors)
@@ -256,11 +260,8 @@ class Plant:
         return sum(self._warnings[_BAD_STATE].tolist())
 
     def _check_divergence(self) -> None:
-        """Latch a fault when the simulated state blew up: zero volts and no more steps until
-        reset."""
-        warnings = self._state_warnings()
-        if warnings == self._bad_state_warnings:
-            return
+        """Latch a fault when the simulated state blew up (MuJoCo counted a bad state since the
+        reset): zero volts and no more steps until reset."""
         data = self.data
         number = data.warning.number
         what = '/'.join(name for index, name in ((_BADQPOS, 'qpos'), (_BADQVEL, 'qvel'),
@@ -285,6 +286,15 @@ class Plant:
     def command(self, voltage: Any) -> np.ndarray:
         """Set the voltage held from now on, within the drives' +-V_max; bad input is counted
         and the last one is kept."""
+        if type(voltage) is np.ndarray and voltage.shape == self._command_shape \
+                and voltage.dtype == np.float64 and not self.fault:
+            # a controller's output, as a rule: finite and inside every drive's limits, so
+            # a copy is what the limit would give (the caller's array may change)
+            values = voltage.tolist()
+            if math.isfinite(sum(values)) and self._inside_limits[0] <= min(values) \
+                    and max(values) <= self._inside_limits[1]:
+                self._command = voltage.copy()
+                return self._command
         try:
             checked = validate_command(voltage, self.joint_names)
         except CommandError as error:
@@ -304,53 +314,53 @@ class Plant:
         """Advance one control period holding the current command (none once faulted)."""
         if self.fault:
             return
-        self._integrate()
-        self._check_divergence()
+        now = self.data.time
+        acting = False
+        if self.environments:
+            acting = any(e.acts_during(now, now + self._period) for e in self.environments)
+        if self._tool_force_set and not acting:
+            # no environment acts this period (switched off, or a push that is over)
+            self.data.xfrc_applied[self._tool_body] = 0.0
+            self._tool_force_set = False
+        if acting or self._limit_per_substep or now < self.load.start_time < now + self._period:
+            self._integrate_substeps(acting)
+        else:
+            # one drive update and one load value hold for the whole period: let MuJoCo run
+            # the substeps in C
+            self._apply_drive_and_load(now)
+            mujoco.mj_step(self.model, self.data, self.substeps)
+            self._stage1_fresh = False
+        if self._state_warnings() != self._bad_state_warnings:
+            self._check_divergence()
         if self.data.ncon:  # only obstacles collide (scene); none without one
             self.contact_ticks += 1
 
-    def _integrate(self) -> None:
+    def _integrate_substeps(self, acting: bool) -> None:
+        """One period substep by substep: the drives' current limit, the load's step and the
+        acting environments' forces updated in each."""
         model, data = self.model, self.data
-        now = data.time
-        period_end = now + self._period
-        acting = bool(self.environments) and any(
-            e.acts_during(now, period_end) for e in self.environments)
-        per_substep = (acting or self._limit_per_substep
-                       or now < self.load.start_time < period_end)
-        if self._tool_force_set and not acting:
-            # no environment acts this period (switched off, or a push that is over)
-            data.xfrc_applied[self._tool_body] = 0.0
-            self._tool_force_set = False
-        if not per_substep:
-            # one drive update and one load value hold for the whole period: let MuJoCo run
-            # the substeps in C
-            self._apply_drive_and_load()
-            mujoco.mj_step(model, data, self.substeps)
-            self._stage1_fresh = False
-            return
         applied = np.zeros(self._n)
         for _ in range(self.substeps):
             if not self._stage1_fresh:
                 mujoco.mj_step1(model, data)
             self._stage1_fresh = False
-            self._apply_drive_and_load()
+            self._apply_drive_and_load(data.time)
             applied += self._applied
             if acting:
                 self._apply_environment()
             mujoco.mj_step2(model, data)
         self._applied = applied / self.substeps  # what the drives applied, period average
 
-    def _apply_drive_and_load(self) -> None:
-        data = self.data
+    def _apply_drive_and_load(self, now: float) -> None:
         if self._drive.any_current_limit:  # (the voltage limit is in the command already)
             self._applied = current_limited_voltage(
                 self._command, self._gear * self._qvel[self._motor_dof], self._drive)
         else:
             self._applied = self._command
         self._ctrl[:] = self._applied
-        load = self.load.opposing(data.time)
+        load = self.load.opposing(now)
         if load is not self._load_written:  # the load's arrays are fixed: written on change
-            data.qfrc_applied[self._output_dof] = load
+            self.data.qfrc_applied[self._output_dof] = load
             self._load_written = load
 
     def _apply_environment(self) -> None:

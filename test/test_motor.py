@@ -144,3 +144,22 @@ def test_bad_commands_are_rejected_counted_and_the_last_safe_one_held(bad, reaso
     assert plant.last_rejection == str(error.value)
     plant.step()
     assert plant.measure().voltage[0] == pytest.approx(3.0)
+
+
+def test_a_command_is_held_as_a_copy_within_each_drives_own_limit():
+    plant = Plant({'robot': 'arm7', 'gravity': False})  # V_max 12 V and 24 V
+    v_max = np.array([m.voltage_limit for m in plant.description.motors])
+    inside = np.linspace(-11.0, 11.0, 7)
+    held = plant.command(inside)
+    assert np.array_equal(held, inside) and held is not inside
+    inside[0] = 5.0  # the caller's array changes; the drives hold what they were given
+    assert plant._command[0] == -11.0
+    beyond = np.full(7, 20.0)  # inside the 24 V drives' limits, beyond the 12 V ones'
+    assert np.array_equal(plant.command(beyond), np.minimum(beyond, v_max))
+    assert np.array_equal(plant.command(-2 * v_max), -v_max)
+    assert np.array_equal(plant.command(np.arange(7)), np.arange(7.0))  # ints: converted
+    for bad in (np.full(7, np.nan), np.full(7, np.inf), np.zeros(6)):
+        with pytest.raises(CommandError):
+            plant.command(bad)
+    assert plant.rejected_commands == 3
+    assert np.array_equal(plant._command, np.arange(7.0))  # the last good one is kept

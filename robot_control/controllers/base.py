@@ -53,6 +53,8 @@ class Controller(ABC):
         self.check(values)
         self.joint_index = basic_index([robot.measured_names.index(n)
                                         for n in robot.joint_names])
+        self._negative_voltage_limits = robot.negative_voltage_limits  # (read every tick)
+        self._voltage_limits = robot.voltage_limits
         self.last_state: dict[str, np.ndarray] = {}
         self.measurement_faults = 0  # ticks whose measurement was not finite
         self.fault = ''  # why the output is held or zero now ('' while measurements are fine)
@@ -131,6 +133,5 @@ class Controller(ABC):
 
     def saturate(self, voltage: np.ndarray) -> np.ndarray:
         """Clip to the drives' +-V_max."""
-        robot = self.robot
-        return np.minimum(np.maximum(voltage, robot.negative_voltage_limits),
-                          robot.voltage_limits)
+        return np.minimum(np.maximum(voltage, self._negative_voltage_limits),
+                          self._voltage_limits)
