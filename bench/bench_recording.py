@@ -62,51 +62,54 @@ def replay_rates(bag: Path) -> tuple[float, float, float]:
 
 def paired_tick_cost(ticks: int, folder: Path, block: int = 1000) -> tuple[float, float]:
     """(plain, recorded) microseconds per tick of the runner's loop body, two copies of the
-    scenario stepped in turn in this process, ``block`` ticks at a time -- one recorded, into
-    one bag of all its ticks -- so that both see the machine at the same moments: the cost of
-    recording without the drift between runs."""
+    scenario stepped in turn in this process, ``block`` ticks at a time, each copy recorded
+    on every other block (into its own bag: the ticks of its recorded blocks) -- so that the
+    recorded and the plain ticks are the same code on the same data, seen by the machine at
+    the same moments: the cost of recording without the drift between runs, and without
+    the difference between two copies of one loop (up to ~5 % here, from where their
+    objects lie)."""
     from robot_control.bag_blocks import start_writer_process
     from robot_control.runner import BagRecorder, build
     from robot_control.scenario import load_scenario
     scenario = load_scenario(CONFIG)
     loops, recorders = [], []
-    for recorded in (False, True):
+    for copy in range(2):
         plant, controller = build(scenario)
         robot, dt = plant.description, plant.parameters['control_period']
-        if recorded:
-            start_writer_process()
-        recorder = BagRecorder(folder / 'paired.mcap', scenario.controller_name,
-                               robot.has_ft_sensor, dt) if recorded else None
+        start_writer_process()
+        recorder = BagRecorder(folder / f'paired{copy}.mcap', scenario.controller_name, dt,
+                               robot.joint_names, robot.motor_joint_names,
+                               robot.ft_frame if robot.has_ft_sensor else None)
         recorders.append(recorder)
 
-        def steps(count: int, plant=plant, controller=controller, robot=robot, dt=dt,
-                  recorder=recorder) -> None:
+        def steps(count: int, recorder: BagRecorder | None, plant=plant,
+                  controller=controller, dt=dt) -> None:
             for _ in range(count):
                 measurement = plant.measure()
                 reference = controller.reference(measurement.time)
                 command = controller.step(measurement, reference, dt)
                 plant.command(command)
                 if recorder is not None:
-                    recorder.tick(measurement, robot.ft_frame, robot.joint_names,
-                                  robot.motor_joint_names, reference, command,
-                                  controller.last_state)
+                    recorder.tick(measurement, reference, command, controller.last_state)
                 plant.step()
         loops.append(steps)
-    spent = [0.0, 0.0]
+    spent = {False: 0.0, True: 0.0}  # by recorded
     clock = time.perf_counter
     gc.disable()  # as runner.run does
     try:
-        for start in range(0, ticks, block):
-            for which, steps in enumerate(loops):
+        for number, start in enumerate(range(0, ticks, block)):
+            for copy, steps in enumerate(loops):
+                recorded = (number + copy) % 2 == 1
                 began = clock()
-                steps(min(block, ticks - start))
-                spent[which] += clock() - began
+                steps(min(block, ticks - start), recorders[copy] if recorded else None)
+                spent[recorded] += clock() - began
         began = clock()
-        recorders[1].close()
-        spent[1] += clock() - began
+        for recorder in recorders:
+            recorder.close()
+        spent[True] += clock() - began
     finally:
         gc.enable()
-    return spent[0] / ticks * 1e6, spent[1] / ticks * 1e6
+    return spent[False] / ticks * 1e6, spent[True] / ticks * 1e6
 
 
 def rows(quick: bool = False, durations: list[float] | None = None) -> list[Row]:

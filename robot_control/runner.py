@@ -60,51 +60,53 @@ class RunLog:
 class BagRecorder:
     """Writes the topics the ROS graph carries, stamped with sim time, a chunk of ticks at a
     time (``bag_blocks``). A tick costs one copy of its numbers (the bytes of its arrays,
-    joined); the chunk is built, compressed and written by the bag's writer process. A crash
-    loses at most the ticks of the chunk being filled."""
+    joined into the chunk's buffer); the chunk is built, compressed and written by the bag's
+    writer process. A crash loses at most the ticks of the chunk being filled."""
 
-    def __init__(self, path: str | Path, controller: str, has_wrench: bool,
-                 period: float) -> None:
+    def __init__(self, path: str | Path, controller: str, period: float,
+                 joint_names: tuple[str, ...], motor_names: tuple[str, ...],
+                 wrench_frame: str | None = None) -> None:
+        """``wrench_frame``: the F/T sensor's frame, None on a robot without one."""
         self.path = path
         self.period = period
         self.desired = msgs.desired_topic(controller)
         self.state = msgs.state_topic(controller)
         self.source = f'/{controller}'
-        self.has_wrench = has_wrench
+        self.joint_names, self.motor_names = joint_names, motor_names
+        self.wrench_frame = wrench_frame
+        self.has_wrench = wrench_frame is not None
         self.bag: TickBagProcess | None = None
         self._times: list[float] = []
-        self._rows: list[bytes] = []  # each tick's values, until its chunk is written
         self._last: tuple[Any, ...] = ()  # the last tick's arrays
         self._row_bytes = 0
-        self._chunk_ticks = 1
+        self._view = memoryview(bytearray())  # the chunk being filled, row after row
+        self._at = 0  # where the next row goes in it
         # the file exists (and is checked writable) from the start, as a run's output
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).touch()
 
-    def _messages(self, measurement: Measurement, frame: str, joint_names: tuple[str, ...],
-                  motor_names: tuple[str, ...], reference: Any, command: np.ndarray,
+    def _messages(self, measurement: Measurement, reference: Any, command: np.ndarray,
                   state: Mapping[str, np.ndarray]) -> list[tuple[str, str, dict[str, Any]]]:
         """One tick as the ROS graph carries it, every message stamped t_k: wrench, applied
         volts, measurement (sim_bridge's order), then the controller's reference sample,
         state and command."""
-        time = measurement.time
+        time, motor_names = measurement.time, self.motor_names
         out = []
-        if self.has_wrench:
+        if self.wrench_frame is not None:
             assert measurement.wrench is not None
             out.append((msgs.TOPIC_WRENCH, msgs.WRENCH_STAMPED,
-                        msgs.wrench_stamped(time, frame, measurement.wrench)))
+                        msgs.wrench_stamped(time, self.wrench_frame, measurement.wrench)))
         return out + [
             (msgs.TOPIC_APPLIED_VOLTAGE, msgs.JOINT_STATE,
              msgs.voltages(time, motor_names, measurement.voltage, '/sim_bridge')),
             (msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE, msgs.joint_state(measurement)),
             (self.desired, msgs.JOINT_TRAJECTORY,
-             msgs.desired_point(time, joint_names, reference)),
+             msgs.desired_point(time, self.joint_names, reference)),
             (self.state, msgs.JOINT_STATE, msgs.controller_state(time, state)),
             (msgs.TOPIC_MOTOR_VOLTAGE, msgs.JOINT_STATE,
              msgs.voltages(time, motor_names, command, self.source))]
 
-    def tick(self, measurement: Measurement, frame: str, joint_names: tuple[str, ...],
-             motor_names: tuple[str, ...], reference: Any, command: np.ndarray,
+    def tick(self, measurement: Measurement, reference: Any, command: np.ndarray,
              state: Mapping[str, np.ndarray]) -> None:
         """Record one tick (the first one fixes every topic's message shape)."""
         m = measurement
@@ -114,25 +116,24 @@ class BagRecorder:
         if self.has_wrench:
             parts = (m.wrench, *parts)
         if self.bag is None:
-            self._start(self._messages(m, frame, joint_names, motor_names, reference,
-                                       command, state), parts)
-        try:
-            row = b''.join(parts)  # the arrays' own bytes: contiguous float64, as a rule
-        except (BufferError, TypeError):  # an array that is not contiguous
-            row = b''
-        if len(row) != self._row_bytes:
-            row = self._converted(parts, m.time)
-        self._rows.append(row)
+            self._start(self._messages(m, reference, command, state), parts)
+        at = self._at
+        end = at + self._row_bytes
+        try:  # the arrays' own bytes: contiguous float64, as a rule
+            self._view[at:end] = b''.join(parts)
+        except (BufferError, TypeError, ValueError):  # not contiguous, or another length
+            self._view[at:end] = self._converted(parts, m.time)
+        self._at = end
         self._times.append(m.time)
         self._last = parts
-        if len(self._rows) == self._chunk_ticks:
+        if end == len(self._view):
             self.flush()
 
     def _start(self, messages: list[tuple[str, str, dict[str, Any]]],
                parts: tuple[Any, ...]) -> None:
         self.bag = TickBagProcess(self.path, messages, self.period)
         self._row_bytes = 8 * sum(np.size(part) for part in parts)
-        self._chunk_ticks = self.bag.chunk_ticks
+        self._view = memoryview(bytearray(self._row_bytes * self.bag.chunk_ticks))
 
     def _converted(self, parts: tuple[Any, ...], time: float) -> bytes:
         """A tick's values as float64 bytes when an array is not contiguous float64; a tick
@@ -146,15 +147,15 @@ class BagRecorder:
 
     def flush(self) -> None:
         """Write the ticks held so far as one chunk."""
-        if self.bag is None or not self._rows:
+        if self.bag is None or not self._times:
             return
-        rows, times = self._rows, self._times
-        self._rows, self._times = [], []
+        times, size = self._times, self._at
+        self._times, self._at = [], 0
         if any(getattr(part, 'dtype', np.float64) != np.float64 for part in self._last):
             # an int64 array has float64's size: its bytes would pass as wrong numbers
             # (the plant and the controllers give float64; checked once a chunk)
-            rows[-1] = self._converted(self._last, times[-1])
-        self.bag.write_rows(times, b''.join(rows))
+            self._view[size - self._row_bytes:size] = self._converted(self._last, times[-1])
+        self.bag.write_rows(times, self._view[:size])
 
     def close(self) -> None:
         """Finish the bag."""
@@ -196,8 +197,9 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     if estimating:
         log.estimate_names = tuple(getattr(controller, 'estimated_names'))
         log.estimate_truth = getattr(controller, 'true_values')()
-    recorder = BagRecorder(record, scenario.controller_name, robot.has_ft_sensor, dt) \
-        if record else None
+    recorder = BagRecorder(record, scenario.controller_name, dt, robot.joint_names,
+                           robot.motor_joint_names,
+                           robot.ft_frame if robot.has_ft_sensor else None) if record else None
     # The loop makes no reference cycles (arrays and tuples, freed by reference counting),
     # while the cyclic collector's full scans walk every row the log holds: a cost per tick
     # that grew with the run (x2.7 recorded at 60 s). Off for the loop, back on after it.
@@ -217,9 +219,7 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                 log.rejected_commands += 1
             if recorder is not None and not log.recording_error:
                 try:
-                    recorder.tick(measurement, robot.ft_frame, robot.joint_names,
-                                  robot.motor_joint_names, reference, command,
-                                  controller.last_state)
+                    recorder.tick(measurement, reference, command, controller.last_state)
                 except OSError as error:  # disk full: control goes on, the bag so far stays
                     log.recording_error = (f'recording stopped at t={measurement.time:.3f} s: '
                                            f'{error.strerror or error}')

@@ -105,14 +105,14 @@ def test_every_message_is_the_ros2_encoders_bytes_and_every_index_points_at_it(t
 
 def test_a_shape_change_mid_run_is_an_error_not_a_wrong_bag(tmp_path):
     from robot_control.runner import BagRecorder
-    recorder = BagRecorder(tmp_path / 'x.mcap', 'c', False, 0.001)
+    recorder = BagRecorder(tmp_path / 'x.mcap', 'c', 0.001, ('j',), ('j',))
     measurement = Measurement(0.0, ('j',), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1),
                               np.zeros(1), None)
     reference = ReferenceSample(np.zeros(1), np.zeros(1), np.zeros(1))
-    recorder.tick(measurement, '', ('j',), ('j',), reference, np.zeros(1), {'e': np.zeros(1)})
+    recorder.tick(measurement, reference, np.zeros(1), {'e': np.zeros(1)})
     later = Measurement(0.001, *vars_of(measurement)[1:])
     with pytest.raises(RuntimeError, match='changed shape at t=0.001000'):
-        recorder.tick(later, '', ('j',), ('j',), reference, np.zeros(1), {'e': np.zeros(2)})
+        recorder.tick(later, reference, np.zeros(1), {'e': np.zeros(2)})
     recorder.close()
     assert len(read_bag(tmp_path / 'x.mcap').topic(msgs.TOPIC_JOINT_STATES)) == 1
 
@@ -124,7 +124,7 @@ def vars_of(measurement: Measurement) -> list:
 @pytest.mark.parametrize('kind', ['float32', 'strided', 'int64'])
 def test_arrays_of_another_type_or_layout_are_recorded_as_their_values(tmp_path, kind):
     from robot_control.runner import BagRecorder
-    recorder = BagRecorder(tmp_path / 'x.mcap', 'c', False, 0.001)
+    recorder = BagRecorder(tmp_path / 'x.mcap', 'c', 0.001, ('j',), ('j',))
     reference = ReferenceSample(np.zeros(1), np.zeros(1), np.zeros(1))
     odd = {'float32': np.array([1.5, 2.5], dtype=np.float32),
            'strided': np.array([1.5, 0.0, 2.5])[::2],
@@ -132,7 +132,7 @@ def test_arrays_of_another_type_or_layout_are_recorded_as_their_values(tmp_path,
     for k in range(3):
         measurement = Measurement(k * 0.001, ('j',), np.full(1, k * 1.0), np.zeros(1),
                                   np.zeros(1), np.zeros(1), np.zeros(1), None)
-        recorder.tick(measurement, '', ('j',), ('j',), reference, np.zeros(1),
+        recorder.tick(measurement, reference, np.zeros(1),
                       {'e': odd if k == 2 else np.array([1.5, 2.5])})
     recorder.close()
     states = read_bag(tmp_path / 'x.mcap').topic('/c/state')
