@@ -30,7 +30,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
@@ -44,6 +44,7 @@ from robot_control.nodes.common import (DISCOVERY_SETTLE, LATEST, PUBLISHED, QUI
 from sim_bridge.command_gate import ANSWER, REFUSE, CommandGate
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.plant import Plant
+from sim_bridge.recorder_pace import RecorderPace
 from sim_bridge.supervisor import Supervisor, request_realtime_scheduling
 
 REOFFER_AFTER = 0.5  # s of wall time without an answer before the measurement is re-sent
@@ -94,6 +95,14 @@ class SimBridgeNode(Node):
             JointState, 'motor_voltage', self._on_command_bytes, INBOX, raw=True,
             event_callbacks=SubscriptionEventCallbacks(liveliness=self._on_liveliness,
                                                        use_default_callbacks=False))]
+        # lockstep holds a step for a recorder that lags (recorder_lag): its reports wake the
+        # tick loop too, so a held graph goes on as soon as the recorder caught up
+        self.recorders = RecorderPace(msgs.nanoseconds(values['recorder_lag']))
+        if self.mode == 'lockstep':
+            self.tick_subscriptions.append(self.create_subscription(
+                TimeReference, msgs.TOPIC_RECORDER_PROGRESS, self._on_recorder_progress,
+                STREAM, event_callbacks=SubscriptionEventCallbacks(
+                    liveliness=self._on_recorder_liveliness, use_default_callbacks=False)))
         self._wire = {topic: wire.ShapedEncoder(msgtype) for topic, msgtype in (
             ('wrench', msgs.WRENCH_STAMPED), ('applied', msgs.JOINT_STATE),
             ('joint_states', msgs.JOINT_STATE))}
@@ -132,14 +141,22 @@ class SimBridgeNode(Node):
         with self.lock:
             self.plant.apply_runtime(changes)
             self.supervisor.timeout = self.plant.parameters['watchdog_timeout']
+            self.recorders.lag_ns = msgs.nanoseconds(self.plant.parameters['recorder_lag'])
+            self._go_on()  # (a longer lag may release a held step)
             if 'paused' in changes:
                 self._set_paused(bool(changes['paused']))
         self.get_logger().info(f'parameters changed: {changes}')
 
     def _set_paused(self, paused: bool) -> None:
         self.paused = paused
-        if not paused and self.answer_ready:
-            self._advance()  # the answer came while paused
+        self._go_on()  # the answer came while paused
+
+    def _go_on(self) -> None:
+        """Lockstep: step if the answer is in, and neither a pause nor a recorder holds the
+        step (caller holds the lock)."""
+        if self.answer_ready and not self.paused and self.recorders.holding(
+                msgs.nanoseconds(self.plant.time)) is None:
+            self._advance()
 
     # -- commands ------------------------------------------------------------------------
     def _on_command_bytes(self, raw: bytes) -> None:
@@ -164,8 +181,20 @@ class SimBridgeNode(Node):
                 self.plant.hold_zero()
             if self.mode == 'lockstep':
                 self.answer_ready = True
-                if not self.paused:
-                    self._advance()
+                self._go_on()
+
+    def _on_recorder_progress(self, message: Any) -> None:
+        with self.lock:
+            self.recorders.report(message.source, msgs.stamp_ns(message.header.stamp))
+            self._go_on()
+
+    def _on_recorder_liveliness(self, info: Any) -> None:
+        """A recorder stopped asserting its liveliness (killed, hung, or gone): the live
+        ones report again at their next measurement."""
+        if info.alive_count_change < 0 or info.not_alive_count_change > 0:
+            with self.lock:
+                self.recorders.forget()
+                self._go_on()
 
     def _in_motor_order(self, message: Any) -> Any:
         """The volts (``effort``) in motor order; ``name`` may reorder them."""
@@ -187,7 +216,13 @@ class SimBridgeNode(Node):
                               f'({info.alive_count} alive)')
 
     def _watch_graph(self) -> None:
-        """The owner of the drives left the graph: release them."""
+        """The owner of the drives left the graph: release them. A recorder that no longer
+        reports its progress is not waited for."""
+        if self.recorders.progress:
+            with self.lock:
+                self.recorders.keep_only(_node_names(self.get_publishers_info_by_topic(
+                    msgs.TOPIC_RECORDER_PROGRESS)))
+                self._go_on()
         owner = self.gate.owner
         if owner is None:
             return
@@ -328,14 +363,19 @@ class SimBridgeNode(Node):
             values=[KeyValue(key=k, value=str(v)) for k, v in fields.items()]))
 
     def _waiting_fields(self, now: float) -> dict[str, str]:
-        """What lockstep waits for ('a controller', 'the answer to t=...', 'nothing') and for
-        how many wall seconds."""
+        """What lockstep waits for ('a controller', 'the answer to t=...', a recorder that
+        lags, 'nothing') and for how many wall seconds."""
         if self.mode != 'lockstep' or self.paused:
             return {'waiting_for': 'nothing', 'waiting_s': '0.000'}
+        held_by = self.recorders.holding(msgs.nanoseconds(self.plant.time))
         if not self.started:
             what = 'a controller (a node publishing motor_voltage and subscribing joint_states)'
         elif self.gate.waiting:
             what = f'the answer to t={self.plant.time:.6f} s'
+        elif self.answer_ready and held_by is not None:
+            taken = self.recorders.progress[held_by] * 1e-9
+            what = (f'the recorder {held_by} (it has taken t={taken:.6f} s, recorder_lag '
+                    f'{self.recorders.lag_ns * 1e-9:g} s behind t={self.plant.time:.6f} s)')
         else:
             return {'waiting_for': 'nothing', 'waiting_s': '0.000'}
         return {'waiting_for': what, 'waiting_s': f'{self.supervisor.waited(now):.3f}'}

@@ -25,6 +25,10 @@ SIM_BRIDGE_PARAMETERS = table([
               minimum=0, maximum=99, runtime=False),
     ParamSpec('watchdog_timeout', 0.1, 's', 'zero volts when no fresh command for this long',
               minimum=0.0, strict_minimum=True, maximum=60.0),
+    ParamSpec('recorder_lag', 0.05, 's', 'lockstep: the most sim time the graph runs ahead '
+              'of the slowest robot_control recorder (it holds the next step for it), so a '
+              'kill -9 of one loses at most its chunk being filled and this much; 0 = never '
+              'wait', minimum=0.0, maximum=60.0),
     ParamSpec('paused', False, '', 'hold the simulation (also the ~/pause service; started '
               'paused, not even t = 0 goes out); ~/step advances one period while paused'),
     ParamSpec('gravity', True, '', 'gravity on (false: horizontal plane)', runtime=False),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -316,10 +317,9 @@ def test_recorder_leaves_a_readable_bag(ros_graph, tmp_path, stop):
     recorder = ros_graph.start('robot_control.nodes.recorder', '-p', f'output:={bag}',
                                '-p', 'chunk_size:=4096', '-p', 'use_sim_time:=true')
     ros_graph.wait_for_node('recorder')
-    # paced at 1 kHz: the claim is about the file, so the recorder must have taken what the
-    # graph sent; in lockstep a fast machine runs the graph at 2000+ ticks/s, ahead of a
-    # Python recorder, and what still waits in its DDS queue when it is killed is not a chunk
-    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'), '-p', 'mode:=realtime')
+    # lockstep, which runs as fast as the controller answers (2000+ ticks/s here, ahead of a
+    # Python recorder): sim_bridge holds its steps for the recorder, recorder_lag behind
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'), '-p', 'recorder_lag:=0.05')
     states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
     ros_graph.spin_until(lambda: states.last_stamp() > 1.0, 30, '1 s of sim time')
@@ -331,14 +331,60 @@ def test_recorder_leaves_a_readable_bag(ros_graph, tmp_path, stop):
     assert stamps == sorted(stamps) and len(stamps) > 500
     assert np.all(np.diff(stamps) == 1_000_000)  # contiguous: nothing lost in the middle
     sent = [s for s in states.messages if s.header.stamp.sec < 1]
-    if stop == 'kill -9':  # at most the chunk being filled (4 KiB: ~20 ticks of 5 topics)
-        assert len(recorded) >= len(sent) - 60
+    if stop == 'kill -9':
+        # at most the chunk being filled (4 KiB: ~20 ticks of 5 topics) and what waited in
+        # the recorder's queue: recorder_lag (50 ticks) and one report (10 ticks)
+        assert len(recorded) >= len(sent) - (20 + 50 + 10 + 1)
         written, _ = recover_bag(bag, tmp_path / 'recovered.mcap')
         assert written == sum(len(v) for v in ours.messages.values())
         bag = tmp_path / 'recovered.mcap'
+    # and the graph does not wait for a recorder that is gone (its 1 s liveliness lease)
+    killed_at = states.last_stamp()
+    ros_graph.spin_until(lambda: states.last_stamp() > killed_at + 1.0, 20,
+                         'the graph to go on without the recorder')
     with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     assert counts['/joint_states'] == len(recorded)
+
+
+def test_lockstep_holds_its_steps_for_a_recorder_that_lags(ros_graph):
+    """A recorder's progress report holds the graph recorder_lag ahead of it, to the tick;
+    a newer report lets it go on; a recorder that leaves is not waited for."""
+    from sensor_msgs.msg import TimeReference
+
+    from robot_control.nodes.common import PROGRESS
+    ros_graph.start('sim_bridge.node', *params('pid_step.yaml'), '-p', 'recorder_lag:=0.05')
+    states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
+    status = Collector(ros_graph, DiagnosticStatus, '/sim_bridge/status')
+    ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
+    ros_graph.spin_until(lambda: states.last_stamp() > 0.2, 30, 'the loop to run')
+    progress = ros_graph.node.create_publisher(TimeReference, '/recorder_progress', PROGRESS)
+    recorder = ros_graph.node.get_fully_qualified_name()
+
+    def report(seconds: float) -> None:
+        stamp = TimeReference(source=recorder)
+        stamp.header.stamp.sec, stamp.header.stamp.nanosec = divmod(round(seconds * 1e9), 10**9)
+        progress.publish(stamp)
+
+    def settled() -> float:  # the stamp the graph stopped at (none for 0.5 s of wall time)
+        last, deadline = -2.0, time.monotonic() + 20.0
+        while states.last_stamp() != last:
+            assert time.monotonic() < deadline, f'the graph never stopped (t={last:.3f} s)'
+            last = states.last_stamp()
+            ros_graph.spin_for(0.5)
+        return last
+    ros_graph.spin_until(lambda: progress.get_subscription_count() > 0, 10, 'sim_bridge')
+    report(0.1)  # far behind: held at once
+    held = settled()
+    taken = round(held + 0.3, 3)
+    report(taken)  # it runs on to the last tick within 0.05 s of what was taken
+    assert settled() == pytest.approx(taken + 0.05 + 0.001, abs=1e-9)
+    ros_graph.spin_until(lambda: 'the recorder ' + recorder in status_fields(
+        status.messages[-1])['waiting_for'] if status.messages else False, 5,
+        'the status to name the recorder')
+    ros_graph.node.destroy_publisher(progress)  # gone: not waited for
+    stopped = states.last_stamp()
+    ros_graph.spin_until(lambda: states.last_stamp() > stopped + 0.5, 20, 'the graph to go on')
 
 
 def test_controller_follows_a_joint_trajectory_on_its_reference_topic(ros_graph):

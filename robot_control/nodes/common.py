@@ -64,6 +64,15 @@ COMMANDS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PUBLISHED_DEPTH,
                       durability=DurabilityPolicy.VOLATILE,
                       liveliness=LivelinessPolicy.AUTOMATIC,
                       liveliness_lease_duration=Duration(seconds=COMMAND_LEASE))
+# A recorder's progress (robot_control.messages.TOPIC_RECORDER_PROGRESS): the newest report is
+# what counts; the lease lets sim_bridge stop waiting for a killed recorder within it (longer
+# than a command's: a recorder starved of CPU for a moment is slow, not gone).
+RECORDER_LEASE = 1.0
+PROGRESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE,
+                      liveliness=LivelinessPolicy.AUTOMATIC,
+                      liveliness_lease_duration=Duration(seconds=RECORDER_LEASE))
 
 
 # No default QoS-event handlers on the per-tick topics: each is one more waitable the executor

@@ -7,6 +7,11 @@ per-tick topic of the graph has), else the node's clock (sim time with use_sim_t
 graph's topics -- and a controller's ``/<name>/desired`` and ``/<name>/state`` named in
 ``topics`` -- are subscribed at start, before any publisher exists, so nothing from t = 0 is
 missed; others are subscribed when discovery finds them.
+
+It reports the stamp of the newest ``joint_states`` it has taken on ``/recorder_progress``
+(every PROGRESS_EVERY measurements, and at each housekeeping pass when it changed), and a
+lockstep sim_bridge runs at most its ``recorder_lag`` of sim time ahead of the slowest
+recorder -- so the backlog a ``kill -9`` loses stays within that, besides the chunk.
 """
 
 from __future__ import annotations
@@ -18,17 +23,19 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.node import Node
+from sensor_msgs.msg import TimeReference
 from rosidl_runtime_py.utilities import get_message
 
 from robot_control import messages as msgs
 from robot_control.bag import RECORDER_PARAMETERS, RawBagWriter
-from robot_control.nodes.common import RECORDING, declare_table, spin_node
+from robot_control.nodes.common import PROGRESS, RECORDING, declare_table, spin_node
 
 KNOWN_TYPES = {msgs.TOPIC_JOINT_STATES: msgs.JOINT_STATE,
                msgs.TOPIC_MOTOR_VOLTAGE: msgs.JOINT_STATE,
                msgs.TOPIC_APPLIED_VOLTAGE: msgs.JOINT_STATE,
                msgs.TOPIC_WRENCH: msgs.WRENCH_STAMPED}
 SUFFIX_TYPES = {'/desired': msgs.JOINT_TRAJECTORY, '/state': msgs.JOINT_STATE}
+PROGRESS_EVERY = 10  # measurements taken between two progress reports
 
 
 def known_type(topic: str) -> str | None:
@@ -51,11 +58,19 @@ class RecorderNode(Node):
         self.subscribed: dict[str, Any] = {}
         self.count = 0
         self.failed = False
+        # the newest joint_states stamp taken (ns) and the one last reported
+        self.taken: int | None = None
+        self._reported: int | None = None
+        self._since_report = 0
+        self.progress_pub: Any = self.create_publisher(TimeReference,
+                                                       msgs.TOPIC_RECORDER_PROGRESS, PROGRESS)
+        self._progress = TimeReference(source=self.get_fully_qualified_name())
         for topic in self.wanted:  # the graph's own topics: no need to wait for discovery
             msgtype = known_type(topic)
             if msgtype is not None:
                 self._subscribe(topic, msgtype)
         self.create_timer(0.1, self._discover)
+        self.create_timer(0.05, self._report_progress)
         self._discover()
         self.get_logger().info(f'recording {", ".join(self.wanted)} to {self.output}')
 
@@ -73,6 +88,7 @@ class RecorderNode(Node):
         self.bag.add_topic(topic, msgtype)
 
         last = {'time': None}
+        measurements = topic == msgs.TOPIC_JOINT_STATES
 
         def write(raw: bytes) -> None:
             if stamped:  # CDR: encapsulation (byte 1: 1 = little endian), then header.stamp
@@ -92,10 +108,26 @@ class RecorderNode(Node):
                 self.get_logger().error(f'recording stopped after {self.count} messages: '
                                         f'{error.strerror or error}; {self.output} is readable '
                                         'up to there (robot-control bag recover completes it)')
+                self.destroy_publisher(self.progress_pub)  # the graph waits for it no more
+                self.progress_pub = None
                 return
             self.count += 1
+            if measurements:
+                self.taken = log_time
+                self._since_report += 1
+                if self._since_report >= PROGRESS_EVERY:
+                    self._report_progress()
         self.subscribed[topic] = self.create_subscription(cls, topic, write, RECORDING, raw=True)
         self.get_logger().info(f'subscribed {topic} [{msgtype}]')
+
+    def _report_progress(self) -> None:
+        """Tell the graph the newest measurement taken (when it changed)."""
+        if self.taken is None or self.taken == self._reported or self.progress_pub is None:
+            return
+        self._reported, self._since_report = self.taken, 0
+        self._progress.header.stamp.sec, self._progress.header.stamp.nanosec = \
+            divmod(self.taken, 1_000_000_000)
+        self.progress_pub.publish(self._progress)
 
     @property
     def tick_subscriptions(self) -> list[Any]:
