@@ -166,11 +166,19 @@ def test_estop_freezes_the_integral_and_clear_gives_no_windup_kick(ros_graph):
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_disturbance.yaml'))
     # e-stop just after the reference step, while the error is large: windup would be fast
     ros_graph.spin_until(lambda: state.last_stamp() > 0.12, 30, 'the step under way')
-    assert ros_graph.call(Trigger, '/sim_bridge/estop', Trigger.Request()).success
-    start = state.last_stamp()
+
+    def while_paused(service: str) -> float:
+        """Call ``service`` with the graph paused; the sim time it was called at (paused, the
+        last state this process has is the graph's own time, not a lagging view of it)."""
+        assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True)).success
+        ros_graph.spin_for(0.3)
+        now = state.last_stamp()
+        assert ros_graph.call(Trigger, service, Trigger.Request()).success
+        assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
+        return now
+    start = while_paused('/sim_bridge/estop')
     ros_graph.spin_until(lambda: state.last_stamp() > start + 0.3, 20, '0.3 s of e-stop')
-    assert ros_graph.call(Trigger, '/sim_bridge/clear_estop', Trigger.Request()).success
-    cleared = state.last_stamp()
+    cleared = while_paused('/sim_bridge/clear_estop')
     ros_graph.spin_until(lambda: state.last_stamp() > cleared + 0.1, 20, 'running again')
 
     def field(message, name):
@@ -178,11 +186,11 @@ def test_estop_freezes_the_integral_and_clear_gives_no_windup_kick(ros_graph):
 
     def stamp(message):
         return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
-    # the first tick the drive no longer overrides (the clear takes effect at a tick of its
-    # own: some ticks may already have run when the service's answer reaches this process)
-    ticks = sorted((m for m in state.messages if stamp(m) > start + 0.01), key=stamp)
+    # the first tick the drive no longer overrides: the one after the clear (the command
+    # answering the measurement it was called at is the first one applied again)
+    ticks = sorted((m for m in state.messages if stamp(m) > start + 0.002), key=stamp)
     resumed = next(m for m in ticks if field(m, 'overridden.0') == 0.0)
-    assert stamp(resumed) <= cleared + 0.1
+    assert cleared < stamp(resumed) <= cleared + 0.002
     during = [m for m in ticks if stamp(m) < stamp(resumed)]
     assert len(during) >= 250 and all(field(m, 'overridden.0') == 1.0 for m in during)
     integrals = {field(m, 'integral.0') for m in during}
