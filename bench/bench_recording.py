@@ -23,9 +23,19 @@ from table import Row
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'single_link_step.yaml'
-PROBE = ('import resource, sys; from robot_control.cli import main; code = main(sys.argv[1:]); '
-         'print("maxrss", max(resource.getrusage(who).ru_maxrss for who in '
-         '(resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))); sys.exit(code)')
+PROBE = '''
+import os, resource, sys
+from robot_control.cli import main
+code = main(sys.argv[1:])
+try:  # the bag writer leaves on its own once the bag is whole: waited for, so it is counted
+    while True:
+        os.wait()
+except ChildProcessError:
+    pass
+print('maxrss', max(resource.getrusage(who).ru_maxrss
+                    for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)))
+sys.exit(code)
+'''
 
 
 def measure(seconds: float, record: Path | None) -> tuple[float, float]:

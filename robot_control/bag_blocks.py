@@ -336,12 +336,14 @@ class _Ring:
     HEADER = 64
     CAPACITY = 4 << 20  # a few seconds of ticks of the largest robot; the writer keeps up
 
-    def __init__(self, fd: int) -> None:
+    def __init__(self, fd: int, populate: bool = False) -> None:
+        """Map the ring of ``fd``; ``populate``: allocate every page now (the writer does, as
+        it starts, on its own core: 4 MiB cost the loop's process ~5 ms at its start, and
+        the loop then only maps pages that exist, as it first reaches them)."""
         import mmap
         self.fd = fd
-        # pages mapped at once: a page touched first by the loop would cost it a page fault
-        populate = getattr(mmap, 'MAP_POPULATE', 0)
-        self.map = mmap.mmap(fd, os.fstat(fd).st_size, flags=mmap.MAP_SHARED | populate)
+        flags = mmap.MAP_SHARED | (getattr(mmap, 'MAP_POPULATE', 0) if populate else 0)
+        self.map = mmap.mmap(fd, os.fstat(fd).st_size, flags=flags)
         self.capacity = len(self.map) - self.HEADER
         self.words = np.frombuffer(self.map, dtype=np.uint64, count=3)
         self.data = np.frombuffer(self.map, dtype=np.uint8, offset=self.HEADER)
@@ -350,10 +352,10 @@ class _Ring:
     def create(cls) -> '_Ring':
         """A new zeroed ring, its file already nameless (nothing is left behind a crash)."""
         import resource
-        import tempfile
         if hasattr(os, 'memfd_create'):
             fd = os.memfd_create('robot_control-bag-ring')
         else:  # pragma: no cover - not Linux
+            import tempfile
             with tempfile.TemporaryFile() as handle:
                 fd = os.dup(handle.fileno())
         size = cls.HEADER + cls.CAPACITY
@@ -467,23 +469,41 @@ class _WriterProcess:
         except BrokenPipeError:
             pass
         complete = self._read_answer()  # (after an error already read: the pipe's end)
-        assert self.child.stdin is not None
+        assert self.child.stdin is not None and self.child.stdout is not None
         self.child.stdin.close()
-        code = self.child.wait()  # (at once: it leaves with os._exit after the footer)
-        if complete:
+        if complete:  # the bag is whole; the process leaves with os._exit (~3 ms: not waited)
+            self.child.stdout.close()
+            _exiting.append(self.child)
             return
-        self._check()
+        code = self.child.wait()
+        try:
+            self._check()
+        finally:
+            self.child.stdout.close()
         if code != 0 and not self._reported:
             raise OSError(f'the bag writer process ended with exit code {code}')
 
 
 _spare: tuple[Any, _Ring] | None = None  # a writer process started ahead of its bag
 _spare_owner = 0  # the process that started it (a forked child must not take it over)
+_exiting: list[Any] = []  # writer processes done with their bag, not yet reaped
+_spawned_here: list[int] = []  # (the at-exit reaping is registered once)
+
+
+def _reap(wait: bool = False) -> None:
+    """Collect the writer processes that ended (all of them with ``wait``)."""
+    _exiting[:] = [child for child in _exiting
+                   if (child.wait() if wait else child.poll()) is None]
 
 
 def _spawn() -> tuple[Any, _Ring]:
+    import atexit
     import subprocess
     import sys
+    _reap()
+    if not _spawned_here:
+        _spawned_here.append(os.getpid())
+        atexit.register(_reap, True)
     ring = _Ring.create()
     package_root = str(Path(__file__).resolve().parents[1])  # this copy of the package
     child = subprocess.Popen(
@@ -534,7 +554,7 @@ def serve(ring_fd: int) -> None:
     import mcap.data_stream  # noqa: F401
     import mcap.records  # noqa: F401
     import mcap_ros2._dynamic  # noqa: F401
-    ring = _Ring(ring_fd)
+    ring = _Ring(ring_fd, populate=True)
     answers = os.dup(1)  # the answer pipe, only for answers: stray prints go to stderr
     os.dup2(2, 1)
 

@@ -142,14 +142,10 @@ class SimBridgeNode(Node):
             self.plant.apply_runtime(changes)
             self.supervisor.timeout = self.plant.parameters['watchdog_timeout']
             self.recorders.lag_ns = msgs.nanoseconds(self.plant.parameters['recorder_lag'])
-            self._go_on()  # (a longer lag may release a held step)
             if 'paused' in changes:
-                self._set_paused(bool(changes['paused']))
+                self.paused = bool(changes['paused'])
+            self._go_on()  # an answer that came while paused, or a longer lag
         self.get_logger().info(f'parameters changed: {changes}')
-
-    def _set_paused(self, paused: bool) -> None:
-        self.paused = paused
-        self._go_on()  # the answer came while paused
 
     def _go_on(self) -> None:
         """Lockstep: step if the answer is in, and neither a pause nor a recorder holds the

@@ -209,8 +209,8 @@ def test_a_started_writer_process_is_the_one_the_next_bag_uses(tmp_path):
     assert spare is not None and bag_blocks._spare is spare
     bag = TickBagProcess(tmp_path / 'x.mcap', _samples(), period=0.001)
     assert bag._process.child is spare[0] and bag_blocks._spare is None
-    bag.close()
-    assert spare[0].returncode == 0 and read_bag(tmp_path / 'x.mcap').summary
+    bag.close()  # the bag is whole when close returns; the process leaves on its own
+    assert read_bag(tmp_path / 'x.mcap').summary and spare[0].wait(10) == 0
 
 
 def test_a_dead_writer_process_is_an_error_not_a_hang(tmp_path, monkeypatch):
