@@ -128,13 +128,17 @@ def rows(quick: bool = False, durations: list[float] | None = None) -> list[Row]
     with tempfile.TemporaryDirectory() as folder:
         for seconds in durations:
             bag = Path(folder) / f'run{seconds:g}.mcap'
-            # alternated, the best of five on short runs and of two on long ones: this
-            # machine's speed drifts by 10-30 % within minutes (other tenants), more than
-            # the overhead measured
-            runs = [(measure(seconds, None), measure(seconds, bag))
-                    for _ in range(5 if seconds <= 60 else 2)]
-            plain = min(p[0] for p, _ in runs)
-            recorded = min(r[0] for _, r in runs)
+            # alternated: this machine's speed drifts by 10-30 % within minutes (other
+            # tenants), more than the overhead measured. Short runs (start-up mostly): the
+            # best of five each. Long runs, whose pairs drift apart less than the best of
+            # each does: the pair of the median ratio of three adjacent pairs
+            if seconds <= 60:
+                runs = [(measure(seconds, None), measure(seconds, bag)) for _ in range(5)]
+                plain = min(p[0] for p, _ in runs)
+                recorded = min(r[0] for _, r in runs)
+            else:
+                runs = [(measure(seconds, None), measure(seconds, bag)) for _ in range(3)]
+                (plain, _), (recorded, _) = sorted(runs, key=lambda pr: pr[0][0] / pr[1][0])[1]
             recorded_mb = max(r[1] for _, r in runs)
             memory.append(recorded_mb)
             out.append(Row('recording, embedded 1 kHz', f'{seconds:g} s of sim',
