@@ -17,6 +17,7 @@ it.
 
 from __future__ import annotations
 
+import atexit
 import os
 import struct
 import zlib
@@ -321,7 +322,7 @@ class TickBagProcess:
             self._process.send_rows(times, rows)
 
     def close(self) -> None:
-        """Have the writer finish the bag; wait for it (idempotent)."""
+        """Have the writer finish the bag; return once it is whole (idempotent)."""
         if not self.closed:
             self.closed = True
             self._process.finish()
@@ -487,7 +488,6 @@ class _WriterProcess:
 _spare: tuple[Any, _Ring] | None = None  # a writer process started ahead of its bag
 _spare_owner = 0  # the process that started it (a forked child must not take it over)
 _exiting: list[Any] = []  # writer processes done with their bag, not yet reaped
-_spawned_here: list[int] = []  # (the at-exit reaping is registered once)
 
 
 def _reap(wait: bool = False) -> None:
@@ -497,13 +497,9 @@ def _reap(wait: bool = False) -> None:
 
 
 def _spawn() -> tuple[Any, _Ring]:
-    import atexit
     import subprocess
     import sys
     _reap()
-    if not _spawned_here:
-        _spawned_here.append(os.getpid())
-        atexit.register(_reap, True)
     ring = _Ring.create()
     package_root = str(Path(__file__).resolve().parents[1])  # this copy of the package
     child = subprocess.Popen(
@@ -520,9 +516,7 @@ def start_writer_process() -> None:
     the bag's end. Idempotent; a spare nobody takes ends with this process."""
     global _spare, _spare_owner
     if _spare is None or _spare_owner != os.getpid() or _spare[0].poll() is not None:
-        import atexit
         _spare, _spare_owner = _spawn(), os.getpid()
-        atexit.register(_end_spare, _spare)
 
 
 def _take_spare_process() -> tuple[Any, _Ring]:
@@ -533,13 +527,16 @@ def _take_spare_process() -> tuple[Any, _Ring]:
     return spare
 
 
-def _end_spare(spare: tuple[Any, _Ring]) -> None:
-    """At exit: a spare never handed a bag sees its input close and ends."""
-    child = spare[0]
-    if spare is _spare and _spare_owner == os.getpid() and child.poll() is None:
+@atexit.register
+def _at_exit() -> None:
+    """A spare never handed a bag sees its input close and ends; the writers that finished
+    their bags are reaped."""
+    if _spare is not None and _spare_owner == os.getpid() and _spare[0].poll() is None:
+        child = _spare[0]
         child.stdin.close()
         child.stdout.close()
         child.wait()
+    _reap(wait=True)
 
 
 def serve(ring_fd: int) -> None:

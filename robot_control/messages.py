@@ -35,7 +35,6 @@ TOPIC_APPLIED_VOLTAGE = '/sim_bridge/applied_voltage'
 # each recorder's newest joint_states stamp taken (sensor_msgs/TimeReference: header.stamp,
 # source = the recorder node): lockstep holds the graph for the slowest (recorder_lag)
 TOPIC_RECORDER_PROGRESS = '/recorder_progress'
-TIME_REFERENCE = 'sensor_msgs/msg/TimeReference'
 
 
 def desired_topic(controller: str) -> str:

@@ -74,7 +74,6 @@ class BagRecorder:
         self.source = f'/{controller}'
         self.joint_names, self.motor_names = joint_names, motor_names
         self.wrench_frame = wrench_frame
-        self.has_wrench = wrench_frame is not None
         self.bag: TickBagProcess | None = None
         self._times: list[float] = []
         self._last: tuple[Any, ...] = ()  # the last tick's arrays
@@ -113,7 +112,7 @@ class BagRecorder:
         parts: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort,
                                   reference.position, reference.velocity,
                                   reference.acceleration, *state.values(), command)
-        if self.has_wrench:
+        if self.wrench_frame is not None:
             parts = (m.wrench, *parts)
         if self.bag is None:
             self._start(self._messages(m, reference, command, state), parts)

@@ -36,9 +36,6 @@ _BAD_STATE = basic_index(sorted((_BADQPOS, _BADQVEL, _BADQACC)))
 def validate_command(voltage: Any, names: Sequence[str]) -> np.ndarray:
     """A finite vector with one voltage per motor, or CommandError saying what is wrong (the
     caller's own array when it is one already: copy what must outlive it)."""
-    if isinstance(voltage, np.ndarray) and voltage.shape == (len(names),) \
-            and voltage.dtype == np.float64 and math.isfinite(sum(voltage.tolist())):
-        return voltage  # (a sum is not finite when a term is not, or beyond 1e308)
     try:
         command = np.asarray(voltage, dtype=float)
     except (TypeError, ValueError) as error:
@@ -286,24 +283,26 @@ class Plant:
     def command(self, voltage: Any) -> np.ndarray:
         """Set the voltage held from now on, within the drives' +-V_max; bad input is counted
         and the last one is kept."""
-        if type(voltage) is np.ndarray and voltage.shape == self._command_shape \
-                and voltage.dtype == np.float64 and not self.fault:
-            # a controller's output, as a rule: finite and inside every drive's limits, so
-            # a copy is what the limit would give (the caller's array may change)
-            values = voltage.tolist()
-            if math.isfinite(sum(values)) and self._inside_limits[0] <= min(values) \
-                    and max(values) <= self._inside_limits[1]:
-                self._command = voltage.copy()
-                return self._command
-        try:
-            checked = validate_command(voltage, self.joint_names)
-        except CommandError as error:
-            self.rejected_commands += 1
-            self.last_rejection = str(error)
-            raise
-        # the voltage limit holds for the whole period (a new array: the caller's may change)
-        self._command = np.zeros(self._n) if self.fault else voltage_limited(checked,
-                                                                             self._drive)
+        inside = False
+        if isinstance(voltage, np.ndarray) and voltage.shape == self._command_shape \
+                and voltage.dtype == np.float64 and math.isfinite(sum(values := voltage.tolist())):
+            # a controller's output, as a rule: finite (a sum is not when a term is not, or
+            # beyond 1e308), and most often inside every drive's limits already
+            checked, (lowest, highest) = voltage, self._inside_limits
+            inside = lowest <= min(values) and max(values) <= highest
+        else:
+            try:
+                checked = validate_command(voltage, self.joint_names)
+            except CommandError as error:
+                self.rejected_commands += 1
+                self.last_rejection = str(error)
+                raise
+        # the voltage limit holds for the whole period (a new array: the caller's may change;
+        # inside the limits, a copy is what the limit would give)
+        if self.fault:
+            self._command = np.zeros(self._n)
+        else:
+            self._command = checked.copy() if inside else voltage_limited(checked, self._drive)
         return self._command
 
     def hold_zero(self) -> None:
@@ -390,9 +389,7 @@ class Plant:
         """Sample the sensors at the current sim time."""
         data = self.data
         now = data.time
-        # (_shaft_angles, inline: once per tick)
-        position, velocity = self.encoders.read(
-            self._qpos[self._encoder_qpos] * self._encoder_scale, now)
+        position, velocity = self.encoders.read(self._shaft_angles(), now)
         current = self._act[self._current_adr].copy()
         if self.current_noise > 0.0:
             current = current + self._rng.normal(0.0, self.current_noise, current.shape)
