@@ -186,11 +186,12 @@ def test_estop_freezes_the_integral_and_clear_gives_no_windup_kick(ros_graph):
 
     def stamp(message):
         return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
-    # the first tick the drive no longer overrides: the one after the clear (the command
-    # answering the measurement it was called at is the first one applied again)
+    # the first tick the drive no longer overrides: one of the next two after the clear (an
+    # answer to the paused measurement that came before the clear was held at zero volts,
+    # and is applied as such; the next answer is the first one applied again)
     ticks = sorted((m for m in state.messages if stamp(m) > start + 0.002), key=stamp)
     resumed = next(m for m in ticks if field(m, 'overridden.0') == 0.0)
-    assert cleared < stamp(resumed) <= cleared + 0.002
+    assert cleared < stamp(resumed) <= cleared + 0.0025  # (2 ticks, and float rounding)
     during = [m for m in ticks if stamp(m) < stamp(resumed)]
     assert len(during) >= 250 and all(field(m, 'overridden.0') == 1.0 for m in during)
     integrals = {field(m, 'integral.0') for m in during}
