@@ -556,7 +556,10 @@ def serve(ring_fd: int) -> None:
     os.dup2(2, 1)
 
     def answer(text: str) -> None:
-        os.write(answers, f'{text}\n'.encode())
+        try:
+            os.write(answers, f'{text}\n'.encode())
+        except BrokenPipeError:  # the other process died (kill -9): nobody to tell
+            pass
 
     def read(size: int) -> bytes | None:
         data = bytearray()

@@ -60,8 +60,9 @@ class RunLog:
 class BagRecorder:
     """Writes the topics the ROS graph carries, stamped with sim time, a chunk of ticks at a
     time (``bag_blocks``). A tick costs one copy of its numbers (the bytes of its arrays,
-    joined into the chunk's buffer); the chunk is built, compressed and written by the bag's
-    writer process. A crash loses at most the ticks of the chunk being filled."""
+    joined into one row; a chunk's rows are joined once); the chunk is built, compressed and
+    written by the bag's writer process. A crash loses at most the ticks of the chunk being
+    filled."""
 
     def __init__(self, path: str | Path, controller: str, period: float,
                  joint_names: tuple[str, ...], motor_names: tuple[str, ...],
@@ -76,10 +77,10 @@ class BagRecorder:
         self.wrench_frame = wrench_frame
         self.bag: TickBagProcess | None = None
         self._times: list[float] = []
+        self._rows: list[bytes] = []  # the chunk being filled: one row of bytes per tick
         self._last: tuple[Any, ...] = ()  # the last tick's arrays
         self._row_bytes = 0
-        self._view = memoryview(bytearray())  # the chunk being filled, row after row
-        self._at = 0  # where the next row goes in it
+        self._chunk_ticks = 0
         # the file exists (and is checked writable) from the start, as a run's output
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).touch()
@@ -116,23 +117,24 @@ class BagRecorder:
             parts = (m.wrench, *parts)
         if self.bag is None:
             self._start(self._messages(m, reference, command, state), parts)
-        at = self._at
-        end = at + self._row_bytes
         try:  # the arrays' own bytes: contiguous float64, as a rule
-            self._view[at:end] = b''.join(parts)
-        except (BufferError, TypeError, ValueError):  # not contiguous, or another length
-            self._view[at:end] = self._converted(parts, m.time)
-        self._at = end
+            row = b''.join(parts)
+        except (BufferError, TypeError):  # not contiguous
+            row = self._converted(parts, m.time)
+        if len(row) != self._row_bytes:  # another type, or another length
+            row = self._converted(parts, m.time)
+        rows = self._rows
+        rows.append(row)
         self._times.append(m.time)
         self._last = parts
-        if end == len(self._view):
+        if len(rows) == self._chunk_ticks:
             self.flush()
 
     def _start(self, messages: list[tuple[str, str, dict[str, Any]]],
                parts: tuple[Any, ...]) -> None:
         self.bag = TickBagProcess(self.path, messages, self.period)
         self._row_bytes = 8 * sum(np.size(part) for part in parts)
-        self._view = memoryview(bytearray(self._row_bytes * self.bag.chunk_ticks))
+        self._chunk_ticks = self.bag.chunk_ticks
 
     def _converted(self, parts: tuple[Any, ...], time: float) -> bytes:
         """A tick's values as float64 bytes when an array is not contiguous float64; a tick
@@ -146,15 +148,15 @@ class BagRecorder:
 
     def flush(self) -> None:
         """Write the ticks held so far as one chunk."""
-        if self.bag is None or not self._times:
+        if self.bag is None or not self._rows:
             return
-        times, size = self._times, self._at
-        self._times, self._at = [], 0
+        times, rows = self._times, self._rows
+        self._times, self._rows = [], []
         if any(getattr(part, 'dtype', np.float64) != np.float64 for part in self._last):
             # an int64 array has float64's size: its bytes would pass as wrong numbers
             # (the plant and the controllers give float64; checked once a chunk)
-            self._view[size - self._row_bytes:size] = self._converted(self._last, times[-1])
-        self.bag.write_rows(times, self._view[:size])
+            rows[-1] = self._converted(self._last, times[-1])
+        self.bag.write_rows(times, b''.join(rows))
 
     def close(self) -> None:
         """Finish the bag."""

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -32,6 +32,11 @@ class Measurement:
     F/T sensor frame, from the last physics step; None without a sensor. ``voltage`` = what the
     drives really applied over [t_k-1, t_k) (period average, per motor): the command unless
     an e-stop, the watchdog, a rejected command or the current limit overrode it.
+
+    ``known_finite``: set by a source that guarantees every value finite -- the simulated
+    plant while MuJoCo's own per-step state checks pass -- so that a controller need not
+    check them again; False (check them) for every other measurement, a copy
+    (``dataclasses.replace``) included.
     """
 
     time: float
@@ -42,6 +47,7 @@ class Measurement:
     current: np.ndarray
     voltage: np.ndarray
     wrench: np.ndarray | None
+    known_finite: bool = field(default=False, init=False, compare=False)
 
     def select(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
         """Positions and velocities of the named channels, in that order."""

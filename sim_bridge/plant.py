@@ -29,8 +29,11 @@ _BADQPOS, _BADQVEL, _BADQACC = (int(mujoco.mjtWarning.mjWARN_BADQPOS),
 RUNTIME_NAMES = tuple(s.name for s in SIM_BRIDGE_PARAMETERS if s.runtime)
 
 
-# MuJoCo's counters of a non-finite or huge qpos, qvel and qacc, as one basic index
-_BAD_STATE = basic_index(sorted((_BADQPOS, _BADQVEL, _BADQACC)))
+# MuJoCo's counters of a non-finite or huge qpos, qvel and qacc: three in a row in mjtWarning,
+# so that a slice of the counters is a view of them
+if (_BADQVEL, _BADQACC) != (_BADQPOS + 1, _BADQPOS + 2):  # pragma: no cover - MuJoCo's enum
+    raise ImportError('mujoco.mjtWarning: BADQPOS, BADQVEL and BADQACC are not consecutive')
+_BAD_STATE = slice(_BADQPOS, _BADQACC + 1)
 
 
 def validate_command(voltage: Any, names: Sequence[str]) -> np.ndarray:
@@ -106,7 +109,9 @@ class Plant:
         data = self.data
         self._qpos, self._qvel, self._act = data.qpos, data.qvel, data.act
         self._ctrl = data.ctrl[:self._n]
+        self._sensordata = data.sensordata
         self._warnings = data.warning.number
+        self._bad_state_counts = self._warnings[_BAD_STATE]  # (a view: read every step)
         self._bind_joints()
         self._bind_sensors()
         self.rejected_commands = 0
@@ -166,7 +171,6 @@ class Plant:
         # Encoder channels, declared by the MJCF sensors: motor shafts (r q), then link joints.
         self._encoder_qpos = basic_index(np.concatenate([motor_qpos, np.array(
             [model.jnt_qposadr[joint_id(j)] for j in load_joints], dtype=int)]))
-        self._encoder_scale = np.concatenate([self._gear, np.ones(len(load_joints))])
 
     def apply_runtime(self, values: Mapping[str, Any]) -> None:
         """Take the run-time parameters (load torque, noise, environments, filter); others are
@@ -254,7 +258,7 @@ class Plant:
     def _state_warnings(self) -> int:
         """How often MuJoCo has found a non-finite or huge (> 1e10) qpos, qvel or qacc: its
         own checks, which run in every mj_step."""
-        return sum(self._warnings[_BAD_STATE].tolist())
+        return sum(self._bad_state_counts.tolist())
 
     def _check_divergence(self) -> None:
         """Latch a fault when the simulated state blew up (MuJoCo counted a bad state since the
@@ -272,13 +276,13 @@ class Plant:
         """Recompute the state-derived quantities after the state was set by hand."""
         mujoco.mj_forward(self.model, self.data)
         self._stage1_fresh = True
-        self.encoders.reset(self._shaft_angles(), self.time)
+        self.encoders.reset(self._encoder_angles(), self.time)
 
-    def _shaft_angles(self) -> np.ndarray:
-        # What the declared encoder sensors measure (actuatorpos = r q, jointpos = q), at the
-        # current time: MuJoCo's own sensordata is computed at the start of each step, so
-        # after mj_step it describes t_k, not t_k+1.
-        return self._qpos[self._encoder_qpos] * self._encoder_scale
+    def _encoder_angles(self) -> np.ndarray:
+        # The joint angles the declared encoder sensors turn with (actuatorpos = r q, jointpos
+        # = q), at the current time: MuJoCo's own sensordata is computed at the start of each
+        # step, so after mj_step it describes t_k, not t_k+1.
+        return self._qpos[self._encoder_qpos]
 
     def command(self, voltage: Any) -> np.ndarray:
         """Set the voltage held from now on, within the drives' +-V_max; bad input is counted
@@ -329,7 +333,7 @@ class Plant:
             self._apply_drive_and_load(now)
             mujoco.mj_step(self.model, self.data, self.substeps)
             self._stage1_fresh = False
-        if self._state_warnings() != self._bad_state_warnings:
+        if sum(self._bad_state_counts.tolist()) != self._bad_state_warnings:  # (inline: a tick)
             self._check_divergence()
         if self.data.ncon:  # only obstacles collide (scene); none without one
             self.contact_ticks += 1
@@ -389,7 +393,7 @@ class Plant:
         """Sample the sensors at the current sim time."""
         data = self.data
         now = data.time
-        position, velocity = self.encoders.read(self._shaft_angles(), now)
+        position, velocity = self.encoders.read(self._encoder_angles(), now)
         current = self._act[self._current_adr].copy()
         if self.current_noise > 0.0:
             current = current + self._rng.normal(0.0, self.current_noise, current.shape)
@@ -399,13 +403,18 @@ class Plant:
         # MuJoCo's force/torque sensor gives the force the child (tool) body receives from its
         # parent; at rest that balances what the tool receives from the environment, so it
         # equals the force the robot exerts on the environment (F_e of eq 103).
-        wrench = data.sensordata[self._ft_index].copy() if self._ft_index is not None \
+        wrench = self._sensordata[self._ft_index].copy() if self._ft_index is not None \
             else None
         # the time as a stamp carries it (integer ns), so a controller sees the very same float
         # here and behind ROS, where it reads the time from the header
         time = stamped_seconds(now)
-        return Measurement(time, self.description.measured_names, position, velocity,
-                           effort, current, self._applied, wrench)
+        measurement = Measurement(time, self.description.measured_names, position, velocity,
+                                  effort, current, self._applied, wrench)
+        # every value derives from a state MuJoCo found finite (and below 1e10) in each step
+        # so far -- qpos, qvel, qacc; a bad one latches the fault -- and from a validated
+        # command: the controller need not check them again
+        measurement.known_finite = not self.fault
+        return measurement
 
     def motor_speed(self) -> np.ndarray:
         """True motor shaft speeds [rad/s] (for tests; controllers use the encoder)."""

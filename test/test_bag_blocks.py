@@ -1,6 +1,7 @@
 """Block recording (bag_blocks): every message byte-identical to the ROS 2 CDR encoder's, and
 the file a standard MCAP reader opens through its summary, chunk and message indexes."""
 
+import dataclasses
 import os
 import struct
 
@@ -110,15 +111,11 @@ def test_a_shape_change_mid_run_is_an_error_not_a_wrong_bag(tmp_path):
                               np.zeros(1), None)
     reference = ReferenceSample(np.zeros(1), np.zeros(1), np.zeros(1))
     recorder.tick(measurement, reference, np.zeros(1), {'e': np.zeros(1)})
-    later = Measurement(0.001, *vars_of(measurement)[1:])
+    later = dataclasses.replace(measurement, time=0.001)
     with pytest.raises(RuntimeError, match='changed shape at t=0.001000'):
         recorder.tick(later, reference, np.zeros(1), {'e': np.zeros(2)})
     recorder.close()
     assert len(read_bag(tmp_path / 'x.mcap').topic(msgs.TOPIC_JOINT_STATES)) == 1
-
-
-def vars_of(measurement: Measurement) -> list:
-    return [getattr(measurement, name) for name in Measurement.__slots__]
 
 
 @pytest.mark.parametrize('kind', ['float32', 'strided', 'int64'])

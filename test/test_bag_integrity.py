@@ -72,12 +72,13 @@ def test_a_corrupt_chunk_is_reported_with_the_time_it_covered(tmp_path, capsys):
     assert f'corrupt chunk, its messages dropped: t={chunk.message_start_time * 1e-9:.6f}' in out
 
 
-def _killed_recording(bag, group: bool) -> None:
+def _killed_recording(bag, group: bool) -> bytes:
     """A 600 s recorded run, killed with SIGKILL once its bag holds a few chunks: the run's
-    process alone, or (``group``) with its bag writer process."""
+    process alone, or (``group``) with its bag writer process. Returns what they wrote to
+    stderr (the run's and the writer's: once the writer too has ended)."""
     process = subprocess.Popen([sys.executable, '-m', 'robot_control.cli', 'run', str(STEP),
                                 '--duration', '600', '--record', str(bag)], cwd=REPO,
-                               start_new_session=True)
+                               start_new_session=True, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and (not bag.exists() or
@@ -90,6 +91,9 @@ def _killed_recording(bag, group: bool) -> None:
             process.send_signal(signal.SIGKILL)
         process.wait(10)
     assert bag.stat().st_size >= 200_000
+    assert process.stderr is not None
+    with process.stderr:
+        return process.stderr.read()
 
 
 def _stamps_without_a_gap(contents) -> list[int]:
@@ -102,10 +106,9 @@ def test_kill_9_of_a_recording_run_leaves_a_complete_bag(tmp_path):
     """The bag writer process sees the pipe close and ends the bag with its summary; only
     the ticks not yet handed to it (at most a chunk) are lost."""
     bag = tmp_path / 'long.mcap'
-    _killed_recording(bag, group=False)
-    deadline = time.monotonic() + 30  # the writer ends the bag on its own, just after
-    while time.monotonic() < deadline and not bag.read_bytes().endswith(b'\x89MCAP0\r\n'):
-        time.sleep(0.1)
+    errors = _killed_recording(bag, group=False)  # (read once the writer has ended)
+    assert bag.read_bytes().endswith(b'\x89MCAP0\r\n')  # the footer: it ended the bag
+    assert b'Traceback' not in errors, errors.decode()  # (it had nobody left to tell)
     contents = read_bag(bag)
     assert contents.summary and not contents.truncated and not contents.corrupt
     stamps = _stamps_without_a_gap(contents)

@@ -34,6 +34,8 @@ def test_a_non_finite_measurement_holds_the_output_then_zero_and_leaves_the_law_
     integral = controller.integral.copy()
     bad = dataclasses.replace(measurement, **{field: np.full_like(
         getattr(measurement, field), np.nan if field != 'voltage' else np.inf)})
+    # the plant vouches for its own measurements only: a copy is checked again
+    assert measurement.known_finite and not bad.known_finite
     outputs = [controller.step(bad, controller.reference(bad.time), DT)
                for _ in range(Controller.FAULT_HOLD_TICKS + 3)]
     assert all(np.array_equal(o, held) for o in outputs[:Controller.FAULT_HOLD_TICKS])
@@ -59,6 +61,7 @@ def test_a_diverging_simulation_is_latched_with_zero_volts_and_never_reset(tmp_p
         if plant.fault:
             break
     assert 'diverged at t=0.05' in plant.fault and 'bad qacc' in plant.fault
+    assert measurement.known_finite and not plant.measure().known_finite  # checked again
     frozen = plant.time
     assert frozen > 0.04  # MuJoCo's automatic reset would have sent it back to t = 0
     plant.command(np.array([5.0]))

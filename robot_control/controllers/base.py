@@ -53,6 +53,8 @@ class Controller(ABC):
         self.check(values)
         self.joint_index = basic_index([robot.measured_names.index(n)
                                         for n in robot.joint_names])
+        # every measured channel is a joint, in order (no link encoders): q is the position
+        self._joints_are_channels = robot.joint_names == robot.measured_names
         self._negative_voltage_limits = robot.negative_voltage_limits  # (read every tick)
         self._voltage_limits = robot.voltage_limits
         self.last_state: dict[str, np.ndarray] = {}
@@ -104,7 +106,7 @@ class Controller(ABC):
         simulation) never reaches the law, so its integrators and estimates stay as they
         were: the last output is held for FAULT_HOLD_TICKS ticks, then the output is zero
         volts, until a finite measurement comes; counted in ``measurement_faults``."""
-        bad = non_finite_fields(measurement)
+        bad = [] if measurement.known_finite else non_finite_fields(measurement)
         if not bad:
             self.fault, self._held_ticks = '', 0
             output = self.update(measurement, reference, dt)
@@ -129,6 +131,8 @@ class Controller(ABC):
 
     def joint_positions(self, measurement: Measurement) -> tuple[np.ndarray, np.ndarray]:
         """q and qd of the robot's joints (link side) from a measurement."""
+        if self._joints_are_channels:
+            return measurement.position, measurement.velocity
         return measurement.position[self.joint_index], measurement.velocity[self.joint_index]
 
     def saturate(self, voltage: np.ndarray) -> np.ndarray:
