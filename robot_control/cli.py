@@ -62,13 +62,13 @@ def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    if args.record:  # the bag's writer process starts while this one loads the scenario
-        from robot_control.bag_blocks import start_writer_process
-        start_writer_process()
     from robot_control.plotting import final_error, plot_run
     from robot_control.replay import sim_parameters
     from robot_control.runner import run
     from robot_control.scenario import load_scenario
+    if args.record:  # the bag's writer process starts while this one loads the scenario
+        from robot_control.bag_blocks import start_writer_process
+        start_writer_process()
     scenario = load_scenario(args.config)
     sim = sim_parameters(scenario)
     if sim['mode'] != 'lockstep':

@@ -163,3 +163,20 @@ def test_a_command_is_held_as_a_copy_within_each_drives_own_limit():
             plant.command(bad)
     assert plant.rejected_commands == 3
     assert np.array_equal(plant._command, np.arange(7.0))  # the last good one is kept
+
+
+def test_a_controller_clamps_to_each_drives_own_limit_and_keeps_nan():
+    from robot_control.controllers import JointPD
+    plant = Plant({'robot': 'arm7', 'gravity': False})  # V_max 12 V and 24 V
+    v_max = np.array([m.voltage_limit for m in plant.description.motors])
+    controller = JointPD(plant.description, {})
+    inside = np.linspace(-11.0, 11.0, 7)
+    assert controller.saturate(inside) is inside  # inside every limit: its own clamp
+    beyond = np.full(7, 20.0)  # inside the 24 V drives' limits, beyond the 12 V ones'
+    assert np.array_equal(controller.saturate(beyond), np.minimum(beyond, v_max))
+    assert np.array_equal(controller.saturate(-2 * v_max), -v_max)
+    for at in (0, 3):  # (Python's min and max pass over a NaN that is not first)
+        odd = inside.copy()
+        odd[at] = np.nan
+        out = controller.saturate(odd)
+        assert np.isnan(out[at]) and np.array_equal(np.delete(out, at), np.delete(odd, at))

@@ -57,6 +57,9 @@ class Controller(ABC):
         self._joints_are_channels = robot.joint_names == robot.measured_names
         self._negative_voltage_limits = robot.negative_voltage_limits  # (read every tick)
         self._voltage_limits = robot.voltage_limits
+        # the window inside every drive's +-V_max: an output in it is its own clamp
+        self._inside_limits = (float(np.max(robot.negative_voltage_limits)),
+                               float(np.min(robot.voltage_limits)))
         self.last_state: dict[str, np.ndarray] = {}
         self.measurement_faults = 0  # ticks whose measurement was not finite
         self.fault = ''  # why the output is held or zero now ('' while measurements are fine)
@@ -136,6 +139,12 @@ class Controller(ABC):
         return measurement.position[self.joint_index], measurement.velocity[self.joint_index]
 
     def saturate(self, voltage: np.ndarray) -> np.ndarray:
-        """Clip to the drives' +-V_max."""
+        """Clip to the drives' +-V_max: ``voltage`` itself when it is inside every limit (as
+        a rule: two comparisons of Python floats instead of two ufuncs), else a new array
+        (NaN stays NaN)."""
+        values = voltage.tolist()
+        lowest, highest = self._inside_limits
+        if lowest <= min(values) and max(values) <= highest:
+            return voltage
         return np.minimum(np.maximum(voltage, self._negative_voltage_limits),
                           self._voltage_limits)
