@@ -12,7 +12,6 @@ from typing import Callable, Sequence
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 
 from robot_control.analysis.sampled import sampled_pid_loop, spectral_radius
 from robot_control.errors import GainError
@@ -89,6 +88,7 @@ def gravity_offset_equilibrium(gravity: Callable[[np.ndarray], np.ndarray], K_P:
                                q_d: np.ndarray) -> np.ndarray:
     """q_ss solving K_P (q_d - q_ss) = g(q_ss): where PD without compensation settles (§5.2)."""
     K_P = np.atleast_2d(K_P)
+    import scipy.optimize  # (here: ~0.2 s to import, and every controller imports this module)
     solution = scipy.optimize.root(lambda q: K_P @ (q_d - q) - gravity(q), np.asarray(q_d, float),
                                    tol=1e-13)
     if not solution.success:
