@@ -392,7 +392,9 @@ class SimBridgeNode(Node):
         # through the parameter, so `ros2 param get /sim_bridge paused` agrees
         result = self.set_parameters([Parameter('paused', value=bool(request.data))])[0]
         response.success = result.successful
-        response.message = 'paused' if self.paused else 'running'
+        with self.lock:  # (the time the graph holds at: its last measurement's)
+            response.message = f'paused at t={self.plant.time:.9f} s' if self.paused \
+                else 'running'
         return response
 
     def _single_step(self, request: Trigger.Request, response: Trigger.Response

@@ -103,7 +103,8 @@ class Plant:
         # the current limit depends on the motor speed: applied every substep
         self._limit_per_substep = self.substeps > 1 and self._drive.any_current_limit
         self._torque_per_amp = torque_per_amp(desc.motors)
-        self._current_adr = basic_index(self.model.actuator_actadr[:self._n])
+        # (index arrays for take: one new array, cheaper than a slice's view and its copy)
+        self._current_adr = np.array(self.model.actuator_actadr[:self._n], dtype=np.intp)
         self._period = float(resolved['control_period'])
         # views of the MjData arrays the loop reads and writes (mj_resetData keeps them)
         data = self.data
@@ -148,7 +149,7 @@ class Plant:
         self._ft_index = None
         if desc.has_ft_sensor:
             force, torque = self._sensor_adr('ft_force'), self._sensor_adr('ft_torque')
-            self._ft_index = basic_index(np.r_[force:force + 3, torque:torque + 3])
+            self._ft_index = np.r_[force:force + 3, torque:torque + 3].astype(np.intp)
             self._tool_site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE,
                                                 desc.ft_frame)
             self._tool_body = int(self.model.site_bodyid[self._tool_site])
@@ -276,6 +277,7 @@ class Plant:
         """Recompute the state-derived quantities after the state was set by hand."""
         mujoco.mj_forward(self.model, self.data)
         self._stage1_fresh = True
+        self._state_checked = False  # (set by hand: MuJoCo checks it in the next step)
         self.encoders.reset(self._encoder_angles(), self.time)
 
     def _encoder_angles(self) -> np.ndarray:
@@ -333,8 +335,9 @@ class Plant:
             self._apply_drive_and_load(now)
             mujoco.mj_step(self.model, self.data, self.substeps)
             self._stage1_fresh = False
-        if sum(self._bad_state_counts.tolist()) != self._bad_state_warnings:  # (inline: a tick)
+        if sum(self._bad_state_counts.tolist()) != self._bad_state_warnings:  # _state_warnings
             self._check_divergence()
+        self._state_checked = True
         if self.data.ncon:  # only obstacles collide (scene); none without one
             self.contact_ticks += 1
 
@@ -394,7 +397,7 @@ class Plant:
         data = self.data
         now = data.time
         position, velocity = self.encoders.read(self._encoder_angles(), now)
-        current = self._act[self._current_adr].copy()
+        current = self._act.take(self._current_adr)
         if self.current_noise > 0.0:
             current = current + self._rng.normal(0.0, self.current_noise, current.shape)
         effort = self._torque_per_amp * current
@@ -403,7 +406,7 @@ class Plant:
         # MuJoCo's force/torque sensor gives the force the child (tool) body receives from its
         # parent; at rest that balances what the tool receives from the environment, so it
         # equals the force the robot exerts on the environment (F_e of eq 103).
-        wrench = self._sensordata[self._ft_index].copy() if self._ft_index is not None \
+        wrench = self._sensordata.take(self._ft_index) if self._ft_index is not None \
             else None
         # the time as a stamp carries it (integer ns), so a controller sees the very same float
         # here and behind ROS, where it reads the time from the header
@@ -412,8 +415,8 @@ class Plant:
                                   effort, current, self._applied, wrench)
         # every value derives from a state MuJoCo found finite (and below 1e10) in each step
         # so far -- qpos, qvel, qacc; a bad one latches the fault -- and from a validated
-        # command: the controller need not check them again
-        measurement.known_finite = not self.fault
+        # command: the controller need not check them again (a state set by hand: it does)
+        measurement.known_finite = self._state_checked and not self.fault
         return measurement
 
     def motor_speed(self) -> np.ndarray:
@@ -422,4 +425,4 @@ class Plant:
 
     def motor_current(self) -> np.ndarray:
         """True armature currents [A] (for tests)."""
-        return self.data.act[self._current_adr].copy()
+        return self.data.act.take(self._current_adr)

@@ -70,6 +70,9 @@ def test_a_diverging_simulation_is_latched_with_zero_volts_and_never_reset(tmp_p
     assert plant.time == frozen  # no more steps
     plant.reset()  # only an explicit reset clears it
     assert plant.fault == '' and plant.time == 0.0
+    assert not plant.measure().known_finite  # (a state set by hand: MuJoCo has not checked it)
+    plant.step()
+    assert plant.measure().known_finite
 
 
 def test_the_run_stops_at_the_fault_keeps_the_bag_and_the_cli_says_so(tmp_path, capsys):

@@ -170,9 +170,10 @@ def test_estop_freezes_the_integral_and_clear_gives_no_windup_kick(ros_graph):
     def while_paused(service: str) -> float:
         """Call ``service`` with the graph paused; the sim time it was called at (paused, the
         last state this process has is the graph's own time, not a lagging view of it)."""
-        assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True)).success
-        ros_graph.spin_for(0.3)
-        now = state.last_stamp()
+        paused = ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True))
+        assert paused.success and paused.message.startswith('paused at t='), paused.message
+        now = float(paused.message.split('=')[1].split()[0])
+        ros_graph.spin_until(lambda: state.last_stamp() >= now - 1e-9, 20, 'the paused tick')
         assert ros_graph.call(Trigger, service, Trigger.Request()).success
         assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
         return now

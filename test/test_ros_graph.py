@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG, HAVE_RCLPY
-from ros_harness import Collector, params, status_fields
+from ros_harness import Collector, params, stamp_of, status_fields
 
 pytestmark = pytest.mark.ros
 
@@ -126,11 +126,19 @@ def test_load_torque_parameter_moves_the_p_controlled_joint_by_d_over_kp(ros_gra
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'),
                     '-p', 'k_i:=0.0', '-p', 'reference.type:=constant')
     ros_graph.spin_until(lambda: states.last_stamp() >= 0.3, 20, 'sim time 0.3 s')
-    before = states.messages[-1].position[0]
+    seen = len(states.messages)
+    before = states.messages[-1].position[0]  # (at rest: no load, the reference constant)
     result = ros_graph.set_parameter('sim_bridge', 'load_torque', [0.3])
     assert result.successful, result.reason
-    start = states.last_stamp()
-    ros_graph.spin_until(lambda: states.last_stamp() >= start + 0.6, 20, '0.6 s more')
+    # the load acts from the tick sim_bridge took it at, which this process's view of the
+    # graph (behind it on a loaded machine) may not have reached yet: from its first tick on
+    def acting_since() -> float | None:
+        return next((stamp_of(m) for m in states.messages[seen:]
+                     if m.position[0] != before), None)
+    ros_graph.spin_until(lambda: acting_since() is not None, 20, 'the load acting')
+    start = acting_since()
+    assert start is not None
+    ros_graph.spin_until(lambda: states.last_stamp() >= start + 0.6, 20, '0.6 s of it')
     moved = before - states.messages[-1].position[0]
     k_p, gear = 0.003, 100.0
     assert moved == pytest.approx((0.3 / gear) / k_p / gear, rel=0.02)  # D/k_p at the motor
