@@ -185,6 +185,23 @@ class RosGraph:
                                                     .to_parameter_msg()])
         return self.call(SetParameters, f'/{node}/set_parameters', request).results[0]
 
+    def pause(self, seen_by: 'Collector | None' = None) -> float:
+        """Pause sim_bridge and return the sim time it holds at -- once ``seen_by`` has that
+        tick (this process's view of a lockstep graph lags behind it on a loaded machine)."""
+        from std_srvs.srv import SetBool
+        answer = self.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True))
+        assert answer.success and answer.message.startswith('paused at t='), answer.message
+        held = float(answer.message.split('=')[1].split()[0])
+        if seen_by is not None:
+            self.spin_until(lambda: seen_by.last_stamp() >= held - 1e-9, 20,
+                            f'the tick at t={held:.6f}')
+        return held
+
+    def resume(self) -> None:
+        """Let sim_bridge run again."""
+        from std_srvs.srv import SetBool
+        assert self.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
+
     def get_parameter(self, node: str, name: str) -> Any:
         """GetParameters on ``node``: the plain value."""
         from rcl_interfaces.srv import GetParameters

@@ -170,12 +170,9 @@ def test_estop_freezes_the_integral_and_clear_gives_no_windup_kick(ros_graph):
     def while_paused(service: str) -> float:
         """Call ``service`` with the graph paused; the sim time it was called at (paused, the
         last state this process has is the graph's own time, not a lagging view of it)."""
-        paused = ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True))
-        assert paused.success and paused.message.startswith('paused at t='), paused.message
-        now = float(paused.message.split('=')[1].split()[0])
-        ros_graph.spin_until(lambda: state.last_stamp() >= now - 1e-9, 20, 'the paused tick')
+        now = ros_graph.pause(seen_by=state)
         assert ros_graph.call(Trigger, service, Trigger.Request()).success
-        assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
+        ros_graph.resume()
         return now
     start = while_paused('/sim_bridge/estop')
     ros_graph.spin_until(lambda: state.last_stamp() > start + 0.3, 20, '0.3 s of e-stop')

@@ -282,8 +282,7 @@ def test_pause_step_reset_and_estop_services(ros_graph):
     applied = Collector(ros_graph, JointState, '/sim_bridge/applied_voltage')
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
     ros_graph.spin_until(lambda: states.last_stamp() > 0.2, 20, 'running')
-    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True)).success
-    ros_graph.spin_for(0.3)
+    ros_graph.pause(seen_by=states)
     frozen = states.last_stamp()
     ros_graph.spin_for(0.3)
     assert states.last_stamp() == frozen
@@ -407,14 +406,12 @@ def test_controller_follows_a_joint_trajectory_on_its_reference_topic(ros_graph)
                          states.last_stamp() > 0.2, 20, 'the loop to run')
     # paused while the trajectory is handed over, so that its start is still ahead of sim
     # time when the controller takes it (a fast lockstep graph runs 0.3 s of sim in 0.15 s)
-    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True)).success
-    ros_graph.spin_for(0.3)
-    start = states.last_stamp() + 0.3
+    start = ros_graph.pause(seen_by=states) + 0.3
     sec, nanosec = int(start), int(round((start - int(start)) * 1e9))
     publisher.publish(_trajectory(sec, nanosec))
     ros_graph.spin_until(lambda: 'following a trajectory' in
                          ros_graph.log('joint_pid_controller'), 10, 'the trajectory taken')
-    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
+    ros_graph.resume()
     ros_graph.spin_until(lambda: states.last_stamp() > start + 0.6, 20, 'the trajectory')
     for message in desired.messages:
         t = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
@@ -441,7 +438,7 @@ def test_pause_is_also_a_parameter(ros_graph):
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
     ros_graph.spin_until(lambda: states.last_stamp() > 0.2, 20, 'running')
     assert ros_graph.set_parameter('sim_bridge', 'paused', True).successful
-    ros_graph.spin_for(0.3)
+    ros_graph.pause(seen_by=states)  # (already paused: it answers the time it holds at)
     frozen = states.last_stamp()
     ros_graph.spin_for(0.3)
     assert states.last_stamp() == frozen

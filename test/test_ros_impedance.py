@@ -16,7 +16,7 @@ if HAVE_RCLPY:
     from geometry_msgs.msg import WrenchStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from std_srvs.srv import SetBool, Trigger
+    from std_srvs.srv import Trigger
 
 CONFIG_FILE = str(CONFIG / 'two_link_wall_impedance.yaml')
 NODE = 'impedance_controller'
@@ -50,12 +50,10 @@ def test_stiffness_over_ros_is_checked_and_a_valid_change_moves_the_force_as_pre
         contact_force(400.0, 5000.0, 0.02), rel=0.05)
     # paused while the gain changes, so that the change takes effect at a known sim time (a
     # fast lockstep graph runs 0.1 s of sim while the parameter service answers)
-    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=True)).success
-    ros_graph.spin_for(0.3)
-    set_at = states.last_stamp()
+    set_at = ros_graph.pause(seen_by=states)
     assert ros_graph.set_parameter(NODE, 'impedance.stiffness',
                                    [800.0] + STIFFNESS[1:]).successful
-    assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
+    ros_graph.resume()
     ros_graph.spin_until(lambda: states.last_stamp() > set_at + 0.6, 60, '0.6 s after the change')
     assert _mean_force(states, set_at + 0.4, set_at + 0.6) == pytest.approx(
         contact_force(800.0, 5000.0, 0.02), rel=0.05)
