@@ -179,7 +179,9 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
         edit: Callable | None = None,
         on_tick: Callable[[Any, Controller, int], None] | None = None,
         max_log_rows: int | None = None, trajectory: Any = None) -> RunLog:
-    """Run ``duration`` seconds of sim time; ``on_tick(plant, controller, k)`` may intervene.
+    """Run ``duration`` seconds of sim time; ``on_tick(plant, controller, k)`` may intervene
+    (a state it writes into the plant's MjData by hand: ``plant.reset_sensors()`` after it, so
+    that the next measurement is checked -- the plant vouches only for states MuJoCo stepped).
 
     ``trajectory`` (a robot_control.trajectories.Trajectory, e.g. a plan) replaces the
     controller's built-in reference, as a JointTrajectory on its ``~/reference`` does over ROS.
