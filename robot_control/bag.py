@@ -21,6 +21,35 @@ from robot_control.errors import BagError
 from robot_control.params import ParamSpec, table
 
 DEFAULT_CHUNK_SIZE = 16 * 1024
+ROS_DISTRO = 'jazzy'  # the distro the schemas come from (its type store)
+ROSBAG2_METADATA = 'rosbag2'  # the Metadata record rosbag2 reads the bag's metadata from
+
+
+def rosbag2_metadata(topics: dict[str, tuple[str, int]], start_ns: int, end_ns: int
+                     ) -> dict[str, str]:
+    """The ``rosbag2`` Metadata record of a bag -- ``serialized_metadata``, the YAML of
+    rosbag2's BagMetadata (version 9), as ``ros2 bag record`` writes it at close -- so that
+    ``ros2 bag info`` shows the ROS distro. ``topics``: name -> (message type, count). No file
+    names (rosbag2 takes them from the file it opens): a bag's bytes do not depend on its
+    name."""
+    import yaml
+    def duration() -> dict[str, int]:  # (a new dict each time: YAML without aliases)
+        return {'nanoseconds': max(0, end_ns - start_ns)}
+
+    def start() -> dict[str, int]:
+        return {'nanoseconds_since_epoch': start_ns}
+    count = sum(n for _, n in topics.values())
+    metadata = {
+        'version': 9, 'storage_identifier': 'mcap', 'duration': duration(),
+        'starting_time': start(), 'message_count': count,
+        'topics_with_message_count': [
+            {'topic_metadata': {'name': topic, 'type': msgtype, 'serialization_format': 'cdr',
+                                'offered_qos_profiles': [], 'type_description_hash': ''},
+             'message_count': n}
+            for topic, (msgtype, n) in topics.items()],
+        'compression_format': '', 'compression_mode': '', 'relative_file_paths': [],
+        'files': [], 'custom_data': {}, 'ros_distro': ROS_DISTRO}
+    return {'serialized_metadata': yaml.safe_dump(metadata, sort_keys=False)}
 
 # The recorder node's parameters (declared here so they are known without ROS).
 RECORDER_PARAMETERS = table([
@@ -108,19 +137,33 @@ class _FlushedWriter:
         self._file = _ChunkFlushedFile(self.path)
         self._sequence = 0
         self.closed = False
+        self._types: dict[str, str] = {}  # topic -> message type
+        self._counts: dict[str, int] = {}  # topic -> messages written
+        self._first_ns, self._last_ns = 1 << 63, 0
 
     def _started(self, mcap_writer: Any) -> None:
         self._mcap = mcap_writer
 
-    def _next_sequence(self) -> int:
+    def _next_sequence(self, topic: str, log_time_ns: int) -> int:
+        """The next message's sequence number; counts it for the rosbag2 metadata."""
+        self._counts[topic] = self._counts.get(topic, 0) + 1
+        if log_time_ns < self._first_ns:
+            self._first_ns = log_time_ns
+        if log_time_ns > self._last_ns:
+            self._last_ns = log_time_ns
         self._sequence += 1
         return self._sequence
 
     def close(self) -> None:
-        """Write the last chunk, the summary and the footer, and close the file (idempotent)."""
+        """Write the last chunk, the rosbag2 metadata, the summary and the footer, and close
+        the file (idempotent)."""
         if not self.closed:
             self.closed = True
             try:
+                topics = {t: (self._types[t], n) for t, n in self._counts.items()}
+                first = self._first_ns if self._counts else 0
+                self._mcap.add_metadata(ROSBAG2_METADATA, rosbag2_metadata(
+                    topics, first, self._last_ns))
                 self._mcap.finish()
             finally:
                 self._file.close()
@@ -148,13 +191,14 @@ class BagWriter(_FlushedWriter):
         if msgtype not in self._schemas:
             self._schemas[msgtype] = self._writer.register_msgdef(msgtype,
                                                                   message_definition(msgtype))
-        self._topics[topic] = msgtype
+        self._topics[topic] = self._types[topic] = msgtype
 
     def write(self, topic: str, message: dict[str, Any], log_time_ns: int) -> None:
         """Append one message stamped with sim time (log and publish time alike)."""
         schema = self._schemas[self._topics[topic]]
         self._writer.write_message(topic, schema, message, log_time=log_time_ns,
-                                   publish_time=log_time_ns, sequence=self._next_sequence())
+                                   publish_time=log_time_ns,
+                                   sequence=self._next_sequence(topic, log_time_ns))
 
 
 class RawBagWriter(_FlushedWriter):
@@ -178,11 +222,13 @@ class RawBagWriter(_FlushedWriter):
         if topic not in self._channels:
             self._channels[topic] = self._writer.register_channel(
                 topic, 'cdr', self._schemas[msgtype])
+            self._types[topic] = msgtype
 
     def write_raw(self, topic: str, data: bytes, log_time_ns: int) -> None:
         """Append one serialized message."""
         self._writer.add_message(self._channels[topic], log_time=log_time_ns, data=data,
-                                 publish_time=log_time_ns, sequence=self._next_sequence())
+                                 publish_time=log_time_ns,
+                                 sequence=self._next_sequence(topic, log_time_ns))
 
 
 @dataclass(frozen=True)
@@ -377,6 +423,10 @@ def recover_bag(source: str | Path, target: str | Path) -> tuple[int, BagContent
     contents = BagContents({}, False)
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
+    schema_names: dict[int, str] = {}  # (the source's ids)
+    topics: dict[int, tuple[str, str]] = {}  # source channel id -> (topic, message type)
+    counts: dict[int, int] = {}
+    first_ns, last_ns = 1 << 63, 0
     written = 0
     target.parent.mkdir(parents=True, exist_ok=True)
     with open(target, 'wb') as output:
@@ -394,13 +444,21 @@ def recover_bag(source: str | Path, target: str | Path) -> tuple[int, BagContent
                     schema_ids[record.id] = writer.register_schema(record.name,
                                                                    record.encoding,
                                                                    record.data)
+                    schema_names[record.id] = record.name
                 elif isinstance(record, Channel) and record.id not in channel_ids:
                     channel_ids[record.id] = writer.register_channel(
                         record.topic, record.message_encoding, schema_ids[record.schema_id],
                         dict(record.metadata))
+                    topics[record.id] = (record.topic, schema_names[record.schema_id])
                 elif isinstance(record, Message):
                     writer.add_message(channel_ids[record.channel_id], record.log_time,
                                        record.data, record.publish_time, record.sequence)
+                    counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
+                    first_ns = min(first_ns, record.log_time)
+                    last_ns = max(last_ns, record.log_time)
                     written += 1
+        writer.add_metadata(ROSBAG2_METADATA, rosbag2_metadata(
+            {topics[c][0]: (topics[c][1], n) for c, n in counts.items()},
+            first_ns if counts else 0, last_ns))
         writer.finish()
     return written, contents

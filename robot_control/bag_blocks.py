@@ -28,7 +28,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from robot_control.bag import _ChunkFlushedFile, message_definition
+from robot_control.bag import (ROSBAG2_METADATA, _ChunkFlushedFile, message_definition,
+                                rosbag2_metadata)
 from robot_control.messages import nanoseconds_array
 
 # what a crash can lose at most: one chunk, of this much sim time or this many bytes (mcap's
@@ -265,7 +266,16 @@ class TickBagWriter:
     def _finish(self) -> None:
         from mcap.data_stream import RecordBuilder
         from mcap.opcode import Opcode
-        from mcap.records import DataEnd, Footer, Statistics, SummaryOffset
+        from mcap.records import (DataEnd, Footer, Metadata, MetadataIndex, Statistics,
+                                  SummaryOffset)
+        topics = {item.topic: (item.message.msgtype, self._counts[channel.id])
+                  for item, channel in zip(self.topics, self._channels)}
+        metadata = Metadata(name=ROSBAG2_METADATA, metadata=rosbag2_metadata(
+            topics, self._start_ns or 0, self._end_ns))
+        metadata_start = self._file.tell()
+        metadata.write(self._records)
+        metadata_index = MetadataIndex(offset=metadata_start, length=self._records.count,
+                                       name=metadata.name)
         DataEnd(0).write(self._records)
         self._file.write(self._records.end())
         summary_start = self._file.tell()
@@ -273,12 +283,13 @@ class TickBagWriter:
         groups = []
         statistics = Statistics(
             message_count=sum(self._counts.values()), schema_count=len(self._schemas),
-            channel_count=len(self._channels), attachment_count=0, metadata_count=0,
+            channel_count=len(self._channels), attachment_count=0, metadata_count=1,
             chunk_count=len(self._chunk_indexes), message_start_time=self._start_ns or 0,
             message_end_time=self._end_ns, channel_message_counts=dict(self._counts))
         for opcode, records in ((Opcode.SCHEMA, list(self._schemas.values())),
                                 (Opcode.CHANNEL, self._channels),
                                 (Opcode.STATISTICS, [statistics]),
+                                (Opcode.METADATA_INDEX, [metadata_index]),
                                 (Opcode.CHUNK_INDEX, self._chunk_indexes)):
             start = summary.count
             for record in records:

@@ -75,3 +75,58 @@ def test_truncated_bag_keeps_every_complete_message(tmp_path, scenario):
     for a, b in zip(partial.topic(msgs.TOPIC_JOINT_STATES), whole.topic(msgs.TOPIC_JOINT_STATES)):
         assert a.log_time_ns == b.log_time_ns and list(a.message.position) == \
             list(b.message.position)
+
+
+def _rosbag2_metadata(path):
+    """The bag's rosbag2 metadata record, parsed (the YAML ros2 bag info reads)."""
+    import yaml
+    from mcap.reader import make_reader
+    with open(path, 'rb') as stream:
+        records = [m for m in make_reader(stream).iter_metadata() if m.name == 'rosbag2']
+    assert len(records) == 1
+    return yaml.safe_load(records[0].metadata['serialized_metadata'])
+
+
+def _counts(metadata):
+    return {t['topic_metadata']['name']: (t['topic_metadata']['type'], t['message_count'])
+            for t in metadata['topics_with_message_count']}
+
+
+def test_every_writer_leaves_rosbag2_metadata_with_the_distro_and_true_counts(tmp_path,
+                                                                              scenario):
+    from robot_control.bag import BagWriter, RawBagWriter, recover_bag
+    embedded = tmp_path / 'embedded.mcap'
+    run(scenario, 0.05, record=embedded)  # (the block writer)
+    metadata = _rosbag2_metadata(embedded)
+    assert metadata['ros_distro'] == 'jazzy' and metadata['version'] == 9
+    assert metadata['message_count'] == 6 * 50
+    assert _counts(metadata)[msgs.TOPIC_JOINT_STATES] == (msgs.JOINT_STATE, 50)
+    assert metadata['duration']['nanoseconds'] == 49_000_000
+    for writer_class in (BagWriter, RawBagWriter):
+        path = tmp_path / f'{writer_class.__name__}.mcap'
+        with writer_class(path) as writer:
+            writer.add_topic('/a', msgs.JOINT_STATE)
+            writer.add_topic('/b', msgs.JOINT_STATE)
+            for k, topic in enumerate(['/a', '/b', '/a']):
+                message = msgs.voltages(0.001 * (k + 2), ('j',), np.zeros(1), '/c')
+                if writer_class is BagWriter:
+                    writer.write(topic, message, 1_000_000 * (k + 2))
+                else:
+                    writer.write_raw(topic, bytes(_cdr(message)), 1_000_000 * (k + 2))
+        metadata = _rosbag2_metadata(path)
+        assert _counts(metadata) == {'/a': (msgs.JOINT_STATE, 2), '/b': (msgs.JOINT_STATE, 1)}
+        assert (metadata['starting_time']['nanoseconds_since_epoch'],
+                metadata['duration']['nanoseconds']) == (2_000_000, 2_000_000)
+    crashed = tmp_path / 'crashed.mcap'  # the chunks, no summary: what kill -9 leaves
+    crashed.write_bytes(embedded.read_bytes()[:int(embedded.stat().st_size * 0.7)])
+    written, _ = recover_bag(crashed, tmp_path / 'recovered.mcap')
+    metadata = _rosbag2_metadata(tmp_path / 'recovered.mcap')
+    assert metadata['message_count'] == written > 0 and metadata['ros_distro'] == 'jazzy'
+
+
+def _cdr(message):
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from robot_control.bag import message_definition
+    return serialize_dynamic(msgs.JOINT_STATE, message_definition(msgs.JOINT_STATE))[
+        msgs.JOINT_STATE](message)

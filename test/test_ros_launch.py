@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO
+from conftest import HAVE_ROSBAG2, REPO
 
 pytestmark = pytest.mark.ros
 
@@ -93,6 +93,10 @@ def test_ros2_launch_runs_a_scenario_and_records_a_bag_that_replays_exactly(work
     assert report.ok and report.ticks >= 1000, report.lines()
     assert (report.skipped, report.duplicates, report.unpaired, report.repeats,
             report.missing_topics) == ({}, {}, {}, {}, ()), report.lines()
+    if HAVE_ROSBAG2:  # the recorder node's bag, as ros2 bag sees it
+        info = ros_shell(workspace, f'ros2 bag info {bag}', next_domain())
+        output, _ = info.communicate(timeout=60)
+        assert info.returncode == 0 and 'ROS Distro: jazzy' in ' '.join(output.split()), output
 
 
 @pytest.mark.rosbag2
@@ -109,6 +113,7 @@ def test_ros2_bag_info_and_play_accept_the_embedded_bag(workspace, tmp_path):
     assert info.returncode == 0, output
     text = ' '.join(output.split())  # whitespace-insensitive
     assert 'Messages: 1200' in text, output  # 6 topics x 200 ticks
+    assert 'ROS Distro: jazzy' in text, output  # (the rosbag2 metadata record)
     for line in ('/joint_states | Type: sensor_msgs/msg/JointState | Count: 200',
                  '/wrench | Type: geometry_msgs/msg/WrenchStamped | Count: 200'):
         assert line in text, output
@@ -133,3 +138,4 @@ def test_ros2_bag_info_opens_a_bag_recovered_after_a_crash(workspace, tmp_path):
     output, _ = info.communicate(timeout=60)
     assert info.returncode == 0, output
     assert f'Messages: {written}' in ' '.join(output.split()), output
+    assert 'ROS Distro: jazzy' in ' '.join(output.split()), output
