@@ -17,14 +17,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_controller_update  # noqa: E402
 import bench_embedded_loop  # noqa: E402
 import bench_impedance  # noqa: E402
+import bench_instructions  # noqa: E402
 import bench_multivariable  # noqa: E402
 import bench_planning  # noqa: E402
 import bench_recording  # noqa: E402
 import bench_ros_lockstep  # noqa: E402
 from table import Row, machine, markdown  # noqa: E402
 
-BENCHES = (bench_embedded_loop, bench_controller_update, bench_multivariable, bench_impedance,
-           bench_planning, bench_recording, bench_ros_lockstep)
+BENCHES = (bench_embedded_loop, bench_instructions, bench_controller_update, bench_multivariable,
+           bench_impedance, bench_planning, bench_recording, bench_ros_lockstep)
 
 
 def main() -> None:
