@@ -65,11 +65,14 @@ def _loop_tick(robot: str, bare: bool) -> Callable[[object, object], None]:
 
 
 def _run_tick(recorded: bool, folder: str) -> Callable[[object, object], None]:
-    """One tick of ``runner.run``'s loop on single_link_step, recorded or not."""
+    """One tick of ``runner.run``'s loop on single_link_step (``bench_recording``'s),
+    recorded or not."""
+    from bench_recording import CONFIG, runner_loop
+
     from robot_control.bag_blocks import start_writer_process
     from robot_control.runner import BagRecorder, build
     from robot_control.scenario import load_scenario
-    scenario = load_scenario(REPO / 'config' / 'single_link_step.yaml')
+    scenario = load_scenario(CONFIG)
     plant, controller = build(scenario)
     robot, dt = plant.description, plant.parameters['control_period']
     recorder = None
@@ -77,16 +80,8 @@ def _run_tick(recorded: bool, folder: str) -> Callable[[object, object], None]:
         start_writer_process()
         recorder = BagRecorder(Path(folder) / 'counted.mcap', scenario.controller_name, dt,
                                robot.joint_names, robot.motor_joint_names, None)
-
-    def tick(_: object, __: object) -> None:
-        measurement = plant.measure()
-        reference = controller.reference(measurement.time)
-        command = controller.step(measurement, reference, dt)
-        plant.command(command)
-        if recorder is not None:
-            recorder.tick(measurement, reference, command, controller.last_state)
-        plant.step()
-    return tick
+    steps = runner_loop(plant, controller, dt)
+    return lambda _, __: steps(1, recorder)
 
 
 def _count(case: str, ticks: int) -> float:

@@ -18,6 +18,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any, Callable
 
 from table import Row
 
@@ -70,6 +71,22 @@ def replay_rates(bag: Path) -> tuple[float, float, float]:
     return report.ticks, report.ticks / ours, report.ticks / bare
 
 
+def runner_loop(plant: Any, controller: Any, dt: float
+                ) -> Callable[[int, Any], None]:
+    """``steps(count, recorder)``: ``count`` ticks of ``runner.run``'s loop body, each
+    recorded into ``recorder`` (a BagRecorder) unless it is None."""
+    def steps(count: int, recorder: Any) -> None:
+        for _ in range(count):
+            measurement = plant.measure()
+            reference = controller.reference(measurement.time)
+            command = controller.step(measurement, reference, dt)
+            plant.command(command)
+            if recorder is not None:
+                recorder.tick(measurement, reference, command, controller.last_state)
+            plant.step()
+    return steps
+
+
 def paired_tick_cost(ticks: int, folder: Path, block: int = 1000) -> tuple[float, float]:
     """(plain, recorded) microseconds per tick of the runner's loop body, two copies of the
     scenario stepped in turn in this process, ``block`` ticks at a time, each copy recorded
@@ -91,18 +108,7 @@ def paired_tick_cost(ticks: int, folder: Path, block: int = 1000) -> tuple[float
                                robot.joint_names, robot.motor_joint_names,
                                robot.ft_frame if robot.has_ft_sensor else None)
         recorders.append(recorder)
-
-        def steps(count: int, recorder: BagRecorder | None, plant=plant,
-                  controller=controller, dt=dt) -> None:
-            for _ in range(count):
-                measurement = plant.measure()
-                reference = controller.reference(measurement.time)
-                command = controller.step(measurement, reference, dt)
-                plant.command(command)
-                if recorder is not None:
-                    recorder.tick(measurement, reference, command, controller.last_state)
-                plant.step()
-        loops.append(steps)
+        loops.append(runner_loop(plant, controller, dt))
     spent = {False: 0.0, True: 0.0}  # by recorded
     clock = time.perf_counter
     gc.disable()  # as runner.run does
