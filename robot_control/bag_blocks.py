@@ -557,11 +557,13 @@ def serve(ring_fd: int) -> None:
     import select
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # what the bag needs (the topics' encoders, the records, lz4), imported before it comes
+    # what the bag needs (the topics' encoders, the records, lz4, yaml for the rosbag2
+    # metadata at its end), imported before it comes
     import lz4.frame  # noqa: F401
     import mcap.data_stream  # noqa: F401
     import mcap.records  # noqa: F401
     import mcap_ros2._dynamic  # noqa: F401
+    import yaml  # noqa: F401
     ring = _Ring(ring_fd, populate=True)
     answers = os.dup(1)  # the answer pipe, only for answers: stray prints go to stderr
     os.dup2(2, 1)
