@@ -35,11 +35,18 @@ def best_us(work, ticks: int, repeat: int = 3) -> float:
     return min(times) / ticks * 1e6
 
 
+def loop_objects(robot: str, physics_step: float = 0.001) -> tuple[Plant, JointPD]:
+    """The plant (no gravity, 1 kHz control) and the sine PD the embedded loop runs."""
+    plant = Plant({'robot': robot, 'physics_step': physics_step, 'control_period': 0.001,
+                   'gravity': False})
+    return plant, JointPD(plant.description, {'reference.type': 'sine', 'kp': [2.0],
+                                              'kd': [0.1]})
+
+
 def measure(robot: str, seconds: float, physics_step: float = 0.001) -> tuple[float, float,
                                                                                 float]:
     """(ours, bare mj_step, bare law) in microseconds per 1 ms tick."""
-    plant = Plant({'robot': robot, 'physics_step': physics_step, 'control_period': 0.001,
-                   'gravity': False})
+    plant, controller = loop_objects(robot, physics_step)
     model, data = plant.model, mujoco.MjData(plant.model)
     ticks = int(round(seconds / 0.001))
     substeps = plant.substeps
@@ -50,8 +57,6 @@ def measure(robot: str, seconds: float, physics_step: float = 0.001) -> tuple[fl
             data.ctrl[:n] = 1.0
             mujoco.mj_step(model, data, substeps)
 
-    controller = JointPD(plant.description, {'reference.type': 'sine', 'kp': [2.0],
-                                             'kd': [0.1]})
     kp, kd, limit = controller.kp, controller.kd, plant.description.voltage_limits
     q, qd, q_d = np.zeros(n), np.zeros(n), np.full(n, 0.1)
 

@@ -39,13 +39,8 @@ def _loop_tick(robot: str, bare: bool) -> Callable[[object, object], None]:
     """One tick of the embedded loop on ``robot`` (sine PD, no gravity), or of its floor."""
     import mujoco
     import numpy as np
-
-    from robot_control.controllers import JointPD
-    from sim_bridge.plant import Plant
-    plant = Plant({'robot': robot, 'physics_step': 0.001, 'control_period': 0.001,
-                   'gravity': False})
-    controller = JointPD(plant.description, {'reference.type': 'sine', 'kp': [2.0],
-                                             'kd': [0.1]})
+    from bench_embedded_loop import loop_objects
+    plant, controller = loop_objects(robot)
     if bare:
         model, data, n = plant.model, mujoco.MjData(plant.model), plant.description.n_joints
         kp, kd, limit = controller.kp, controller.kd, plant.description.voltage_limits

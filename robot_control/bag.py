@@ -51,6 +51,29 @@ def rosbag2_metadata(topics: dict[str, tuple[str, int]], start_ns: int, end_ns: 
         'files': [], 'custom_data': {}, 'ros_distro': ROS_DISTRO}
     return {'serialized_metadata': yaml.safe_dump(metadata, sort_keys=False)}
 
+
+class _TopicCounts:
+    """What a bag's rosbag2 metadata says, gathered as its messages are written: each
+    topic's message type and count, and the span of their log times."""
+
+    def __init__(self) -> None:
+        self.types: dict[str, str] = {}  # topic -> message type
+        self.counts: dict[str, int] = {}  # topic -> messages written
+        self.first_ns, self.last_ns = 1 << 63, 0
+
+    def add(self, topic: str, log_time_ns: int) -> None:
+        """One message of ``topic`` logged at ``log_time_ns``."""
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        if log_time_ns < self.first_ns:
+            self.first_ns = log_time_ns
+        if log_time_ns > self.last_ns:
+            self.last_ns = log_time_ns
+
+    def metadata(self) -> dict[str, str]:
+        """The ``rosbag2`` Metadata record's content (``rosbag2_metadata``)."""
+        return rosbag2_metadata({t: (self.types[t], n) for t, n in self.counts.items()},
+                                self.first_ns if self.counts else 0, self.last_ns)
+
 # The recorder node's parameters (declared here so they are known without ROS).
 RECORDER_PARAMETERS = table([
     ParamSpec('output', 'out/recording.mcap', '', 'bag file to write', runtime=False),
@@ -137,20 +160,14 @@ class _FlushedWriter:
         self._file = _ChunkFlushedFile(self.path)
         self._sequence = 0
         self.closed = False
-        self._types: dict[str, str] = {}  # topic -> message type
-        self._counts: dict[str, int] = {}  # topic -> messages written
-        self._first_ns, self._last_ns = 1 << 63, 0
+        self._topics_written = _TopicCounts()
 
     def _started(self, mcap_writer: Any) -> None:
         self._mcap = mcap_writer
 
     def _next_sequence(self, topic: str, log_time_ns: int) -> int:
         """The next message's sequence number; counts it for the rosbag2 metadata."""
-        self._counts[topic] = self._counts.get(topic, 0) + 1
-        if log_time_ns < self._first_ns:
-            self._first_ns = log_time_ns
-        if log_time_ns > self._last_ns:
-            self._last_ns = log_time_ns
+        self._topics_written.add(topic, log_time_ns)
         self._sequence += 1
         return self._sequence
 
@@ -160,10 +177,7 @@ class _FlushedWriter:
         if not self.closed:
             self.closed = True
             try:
-                topics = {t: (self._types[t], n) for t, n in self._counts.items()}
-                first = self._first_ns if self._counts else 0
-                self._mcap.add_metadata(ROSBAG2_METADATA, rosbag2_metadata(
-                    topics, first, self._last_ns))
+                self._mcap.add_metadata(ROSBAG2_METADATA, self._topics_written.metadata())
                 self._mcap.finish()
             finally:
                 self._file.close()
@@ -191,7 +205,7 @@ class BagWriter(_FlushedWriter):
         if msgtype not in self._schemas:
             self._schemas[msgtype] = self._writer.register_msgdef(msgtype,
                                                                   message_definition(msgtype))
-        self._topics[topic] = self._types[topic] = msgtype
+        self._topics[topic] = self._topics_written.types[topic] = msgtype
 
     def write(self, topic: str, message: dict[str, Any], log_time_ns: int) -> None:
         """Append one message stamped with sim time (log and publish time alike)."""
@@ -222,7 +236,7 @@ class RawBagWriter(_FlushedWriter):
         if topic not in self._channels:
             self._channels[topic] = self._writer.register_channel(
                 topic, 'cdr', self._schemas[msgtype])
-            self._types[topic] = msgtype
+            self._topics_written.types[topic] = msgtype
 
     def write_raw(self, topic: str, data: bytes, log_time_ns: int) -> None:
         """Append one serialized message."""
@@ -424,9 +438,8 @@ def recover_bag(source: str | Path, target: str | Path) -> tuple[int, BagContent
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     schema_names: dict[int, str] = {}  # (the source's ids)
-    topics: dict[int, tuple[str, str]] = {}  # source channel id -> (topic, message type)
-    counts: dict[int, int] = {}
-    first_ns, last_ns = 1 << 63, 0
+    topics: dict[int, str] = {}  # source channel id -> topic
+    written_topics = _TopicCounts()
     written = 0
     target.parent.mkdir(parents=True, exist_ok=True)
     with open(target, 'wb') as output:
@@ -449,16 +462,13 @@ def recover_bag(source: str | Path, target: str | Path) -> tuple[int, BagContent
                     channel_ids[record.id] = writer.register_channel(
                         record.topic, record.message_encoding, schema_ids[record.schema_id],
                         dict(record.metadata))
-                    topics[record.id] = (record.topic, schema_names[record.schema_id])
+                    topics[record.id] = record.topic
+                    written_topics.types[record.topic] = schema_names[record.schema_id]
                 elif isinstance(record, Message):
                     writer.add_message(channel_ids[record.channel_id], record.log_time,
                                        record.data, record.publish_time, record.sequence)
-                    counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
-                    first_ns = min(first_ns, record.log_time)
-                    last_ns = max(last_ns, record.log_time)
+                    written_topics.add(topics[record.channel_id], record.log_time)
                     written += 1
-        writer.add_metadata(ROSBAG2_METADATA, rosbag2_metadata(
-            {topics[c][0]: (topics[c][1], n) for c, n in counts.items()},
-            first_ns if counts else 0, last_ns))
+        writer.add_metadata(ROSBAG2_METADATA, written_topics.metadata())
         writer.finish()
     return written, contents

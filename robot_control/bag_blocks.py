@@ -326,7 +326,7 @@ class TickBagProcess:
         self.closed = False
         self._process = _WriterProcess((str(self.path.absolute()), list(samples), period))
 
-    def write_rows(self, times: Sequence[float], rows: bytes | memoryview) -> None:
+    def write_rows(self, times: Sequence[float], rows: bytes) -> None:
         """Append ticks: their sim times [s] and their float64 values' bytes, row after row
         (the writer makes the stamps, ``nanoseconds_array``, and the chunks)."""
         if times:
@@ -467,7 +467,7 @@ class _WriterProcess:
             raise OSError(f'the bag writer process ended with exit code '
                           f'{self.child.returncode}')
 
-    def send_rows(self, times: Sequence[float], rows: bytes | memoryview) -> None:
+    def send_rows(self, times: Sequence[float], rows: bytes) -> None:
         """One chunk's ticks to the writer: their times [s] and their values' bytes."""
         self._check()
         seconds = struct.pack(f'<{len(times)}d', *times)

@@ -111,6 +111,12 @@ class RobotDescription:
         """-V_max per motor (read-only; the lower clamp, asked for every tick)."""
         return _read_only((-self.voltage_limits).tolist())
 
+    @cached_property
+    def inside_voltage_limits(self) -> tuple[float, float]:
+        """(lowest, highest): the window inside every drive's +-V_max -- a voltage vector
+        within it is its own clamp."""
+        return (float(np.max(self.negative_voltage_limits)), float(np.min(self.voltage_limits)))
+
 
 def _read_only(values: list[float]) -> np.ndarray:
     array = np.array(values)

@@ -98,8 +98,7 @@ class Plant:
         self._drive = DriveArrays.from_params(list(desc.motors))
         self._command_shape = (self._n,)
         # the window inside every drive's +-V_max: a command in it is its own limited value
-        self._inside_limits = (float(self._drive.negative_voltage_limit.max()),
-                               float(self._drive.voltage_limit.min()))
+        self._inside_limits = desc.inside_voltage_limits
         # the current limit depends on the motor speed: applied every substep
         self._limit_per_substep = self.substeps > 1 and self._drive.any_current_limit
         self._torque_per_amp = torque_per_amp(desc.motors)

@@ -57,9 +57,7 @@ class Controller(ABC):
         self._joints_are_channels = robot.joint_names == robot.measured_names
         self._negative_voltage_limits = robot.negative_voltage_limits  # (read every tick)
         self._voltage_limits = robot.voltage_limits
-        # the window inside every drive's +-V_max: an output in it is its own clamp
-        self._inside_limits = (float(np.max(robot.negative_voltage_limits)),
-                               float(np.min(robot.voltage_limits)))
+        self._inside_limits = robot.inside_voltage_limits
         self.last_state: dict[str, np.ndarray] = {}
         self.measurement_faults = 0  # ticks whose measurement was not finite
         self.fault = ''  # why the output is held or zero now ('' while measurements are fine)
