@@ -73,8 +73,8 @@ def seconds(stamp_msg: Any) -> float:
 
 def stamped_seconds(time: float) -> float:
     """The float a stamp of ``time`` gives back, ``seconds(stamp(time))``, without the dict
-    (once per tick in the plant)."""
-    sec, nanosec = divmod(nanoseconds(time), 1_000_000_000)
+    (once per tick in the plant: ``nanoseconds`` inline)."""
+    sec, nanosec = divmod(round(time * 1e9), 1_000_000_000)
     return sec + nanosec * 1e-9
 
 

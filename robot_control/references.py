@@ -46,6 +46,8 @@ class ReferenceSignal:
         # the sine's scalars, as 0-d arrays: numpy multiplies an array by one in about half
         # the time it takes for a Python float (the same product, bit for bit)
         self._sine, self._cosine = np.zeros(()), np.zeros(())
+        # a zero offset adds nothing to the sine (one ufunc a tick less; 0 + x is x)
+        self._sine_offset = self.offset if self.offset.any() else None
 
     def sample(self, time: float) -> ReferenceSample:
         """q_d, qd_d, qdd_d at ``time`` (exact derivatives); do not modify the arrays."""
@@ -57,7 +59,8 @@ class ReferenceSignal:
             w, sine, cosine, amplitude = self.frequency, self._sine, self._cosine, self.amplitude
             value = math.sin(w * tau)
             sine[()], cosine[()] = value, w * math.cos(w * tau)
-            position = self.offset + amplitude * sine
+            offset = self._sine_offset
+            position = amplitude * sine if offset is None else offset + amplitude * sine
             sine[()] = -w * w * value
             return ReferenceSample(position, amplitude * cosine, amplitude * sine)
         return self._after_start(tau)

@@ -58,8 +58,10 @@ def current_limited_voltage(voltage: np.ndarray, motor_speed: np.ndarray,
     current; with L / R = 0.1 ms the current settles inside one 1 ms step.
     """
     emf = params.back_emf_constant * motor_speed
-    low = np.where(params.limited, emf - params.current_span, -np.inf)
-    high = np.where(params.limited, emf + params.current_span, np.inf)
+    low, high = emf - params.current_span, emf + params.current_span
+    if not params.all_current_limited:  # (as a rule every motor has the limit: no where)
+        low = np.where(params.limited, low, -np.inf)
+        high = np.where(params.limited, high, np.inf)
     return np.minimum(np.maximum(voltage, low), high)
 
 
@@ -71,9 +73,10 @@ class DriveArrays:
     current_limit: np.ndarray
     resistance: np.ndarray
     back_emf_constant: np.ndarray
-    # derived in __post_init__: which motors are limited, R I_max and -V_max
+    # derived in __post_init__: which motors are limited (any, all), R I_max and -V_max
     limited: np.ndarray = field(init=False)
     any_current_limit: bool = field(init=False)
+    all_current_limited: bool = field(init=False)
     current_span: np.ndarray = field(init=False)
     negative_voltage_limit: np.ndarray = field(init=False)
 
@@ -82,6 +85,7 @@ class DriveArrays:
         object.__setattr__(self, 'negative_voltage_limit', -self.voltage_limit)
         object.__setattr__(self, 'limited', limited)
         object.__setattr__(self, 'any_current_limit', bool(limited.any()))
+        object.__setattr__(self, 'all_current_limited', bool(limited.all()))
         object.__setattr__(self, 'current_span', self.resistance * self.current_limit)
 
     @classmethod

@@ -34,6 +34,7 @@ RUNTIME_NAMES = tuple(s.name for s in SIM_BRIDGE_PARAMETERS if s.runtime)
 if (_BADQVEL, _BADQACC) != (_BADQPOS + 1, _BADQPOS + 2):  # pragma: no cover - MuJoCo's enum
     raise ImportError('mujoco.mjtWarning: BADQPOS, BADQVEL and BADQACC are not consecutive')
 _BAD_STATE = slice(_BADQPOS, _BADQACC + 1)
+_FLOAT64 = np.dtype(np.float64)  # (native float64 arrays share this one dtype object)
 
 
 def validate_command(voltage: Any, names: Sequence[str]) -> np.ndarray:
@@ -96,7 +97,6 @@ class Plant:
         desc = self.description
         self._n = desc.n_joints
         self._drive = DriveArrays.from_params(list(desc.motors))
-        self._command_shape = (self._n,)
         # the window inside every drive's +-V_max: a command in it is its own limited value
         self._inside_limits = desc.inside_voltage_limits
         # the current limit depends on the motor speed: applied every substep
@@ -112,6 +112,11 @@ class Plant:
         self._sensordata = data.sensordata
         self._warnings = data.warning.number
         self._bad_state_counts = self._warnings[_BAD_STATE]  # (a view: read every step)
+        # contacts are counted only where two geoms can touch (an obstacle scene, as a rule):
+        # MuJoCo's own contype/conaffinity filter, or an explicit <pair>
+        types, affinities = self.model.geom_contype, self.model.geom_conaffinity
+        self._may_touch = self.model.npair > 0 or bool(
+            (np.bitwise_and.outer(types, affinities) != 0).any())
         self._bind_joints()
         self._bind_sensors()
         self.rejected_commands = 0
@@ -289,8 +294,8 @@ class Plant:
         """Set the voltage held from now on, within the drives' +-V_max; bad input is counted
         and the last one is kept."""
         inside = False
-        if isinstance(voltage, np.ndarray) and voltage.shape == self._command_shape \
-                and voltage.dtype == np.float64 and math.isfinite(sum(values := voltage.tolist())):
+        if isinstance(voltage, np.ndarray) and voltage.dtype is _FLOAT64 and voltage.ndim == 1 \
+                and len(values := voltage.tolist()) == self._n and math.isfinite(sum(values)):
             # a controller's output, as a rule: finite (a sum is not when a term is not, or
             # beyond 1e308), and most often inside every drive's limits already
             checked, (lowest, highest) = voltage, self._inside_limits
@@ -337,7 +342,7 @@ class Plant:
         if sum(self._bad_state_counts.tolist()) != self._bad_state_warnings:  # _state_warnings
             self._check_divergence()
         self._state_checked = True
-        if self.data.ncon:  # only obstacles collide (scene); none without one
+        if self._may_touch and self.data.ncon:  # (reading ncon costs as much as a ufunc)
             self.contact_ticks += 1
 
     def _integrate_substeps(self, acting: bool) -> None:
@@ -362,7 +367,7 @@ class Plant:
                 self._command, self._gear * self._qvel[self._motor_dof], self._drive)
         else:
             self._applied = self._command
-        self._ctrl[:] = self._applied
+        self._ctrl[...] = self._applied
         load = self.load.opposing(now)
         if load is not self._load_written:  # the load's arrays are fixed: written on change
             self.data.qfrc_applied[self._output_dof] = load

@@ -128,6 +128,22 @@ def test_current_limit_holds():
     assert free.motor_current()[0] > 5.0
 
 
+def test_current_limit_window_binds_only_the_motors_that_have_a_limit():
+    """V in [K_b w - R I_max, K_b w + R I_max] on a limited motor; an unlimited one passes
+    its voltage through (the mixed case, and every motor limited)."""
+    from sim_bridge.motors import DriveArrays, current_limited_voltage
+    mixed = DriveArrays(voltage_limit=np.full(2, 12.0), current_limit=np.array([2.0, 0.0]),
+                        resistance=np.full(2, 2.0), back_emf_constant=np.full(2, 0.5))
+    speed, volts = np.array([4.0, 4.0]), np.array([10.0, 10.0])
+    assert current_limited_voltage(volts, speed, mixed).tolist() == [0.5 * 4.0 + 4.0, 10.0]
+    assert current_limited_voltage(-volts, speed, mixed).tolist() == [0.5 * 4.0 - 4.0, -10.0]
+    both = DriveArrays(voltage_limit=np.full(2, 12.0), current_limit=np.full(2, 2.0),
+                       resistance=np.full(2, 2.0), back_emf_constant=np.full(2, 0.5))
+    assert (mixed.all_current_limited, both.all_current_limited) == (False, True)
+    assert current_limited_voltage(volts, speed, both).tolist() == [6.0, 6.0]
+    assert current_limited_voltage(np.array([3.0, 1.0]), speed, both).tolist() == [3.0, 1.0]
+
+
 @pytest.mark.parametrize('bad, reason', [
     ([float('nan')], 'motor_voltage[0]=nan is not finite'),
     ([float('inf')], 'motor_voltage[0]=inf is not finite'),

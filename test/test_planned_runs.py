@@ -51,3 +51,27 @@ def test_the_straight_move_between_the_same_configurations_touches_an_obstacle()
     contacts = Contacts()
     run(run_parameters(scenario), 3.2, trajectory=straight, on_tick=contacts)
     assert contacts.ticks > 10
+
+
+def test_contacts_are_counted_wherever_two_geoms_can_touch_not_only_in_a_scene():
+    """The plant reads MuJoCo's contact count only on a model whose geoms can collide: a
+    spec edit that lets them (no scene) is counted too, and the shipped robots, whose
+    geoms collide with nothing, never are."""
+    import mujoco
+
+    from sim_bridge.plant import Plant
+
+    def overlapping_block(spec: mujoco.MjSpec) -> None:
+        for geom in spec.geoms:
+            geom.contype = geom.conaffinity = 1
+        block = spec.worldbody.add_geom()
+        block.type, block.size = mujoco.mjtGeom.mjGEOM_SPHERE, [0.5, 0, 0]
+        block.contype = block.conaffinity = 1
+
+    plain = Plant({'robot': 'single_link'})
+    touching = Plant({'robot': 'single_link'}, edit=overlapping_block)
+    for plant in (plain, touching):
+        plant.command(np.zeros(1))
+        plant.step()
+    assert (plain.contact_ticks, touching.contact_ticks) == (0, 1)
+    assert touching.data.ncon > 0
