@@ -55,8 +55,8 @@ def test_the_straight_move_between_the_same_configurations_touches_an_obstacle()
 
 def test_contacts_are_counted_wherever_two_geoms_can_touch_not_only_in_a_scene():
     """The plant reads MuJoCo's contact count only on a model whose geoms can collide: a
-    spec edit that lets them (no scene) is counted too, and the shipped robots, whose
-    geoms collide with nothing, never are."""
+    spec edit that lets them (no scene) is counted too; a robot whose geoms collide with
+    nothing counts none."""
     import mujoco
 
     from sim_bridge.plant import Plant
