@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
@@ -43,6 +44,23 @@ def loop_objects(robot: str, physics_step: float = 0.001) -> tuple[Plant, JointP
                                               'kd': [0.1]})
 
 
+def runner_loop(plant: Any, controller: Any, dt: float
+                ) -> Callable[[int, Any], None]:
+    """``steps(count, recorder)``: ``count`` ticks of ``runner.run``'s loop body (measure,
+    reference, the controller's step, command, plant step), each recorded into ``recorder``
+    (a BagRecorder) unless it is None."""
+    def steps(count: int, recorder: Any) -> None:
+        for _ in range(count):
+            measurement = plant.measure()
+            reference = controller.reference(measurement.time)
+            command = controller.step(measurement, reference, dt)
+            plant.command(command)
+            if recorder is not None:
+                recorder.tick(measurement, reference, command, controller.last_state)
+            plant.step()
+    return steps
+
+
 def measure(robot: str, seconds: float, physics_step: float = 0.001) -> tuple[float, float,
                                                                                 float]:
     """(ours, bare mj_step, bare law) in microseconds per 1 ms tick."""
@@ -64,13 +82,11 @@ def measure(robot: str, seconds: float, physics_step: float = 0.001) -> tuple[fl
         for _ in range(ticks):
             np.minimum(np.maximum(kp * (q_d - q) - kd * qd, -limit), limit)
 
+    steps = runner_loop(plant, controller, 0.001)
+
     def ours() -> None:
         plant.reset()
-        for _ in range(ticks):
-            sample = plant.measure()
-            reference = controller.reference(sample.time)
-            plant.command(controller.step(sample, reference, 0.001))
-            plant.step()
+        steps(ticks, None)
 
     bare_step()  # warm up
     return best_us(ours, ticks), best_us(bare_step, ticks), best_us(bare_law, ticks)

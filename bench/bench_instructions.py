@@ -6,8 +6,8 @@ and a recorded tick against an unrecorded one -- numbers that do not drift with 
 Wall-clock ratios on a shared machine swing by 10-30 % within minutes, more than a 5 % effect;
 an instruction count does not (it weighs every instruction alike, so it is a cross-check of
 the wall-clock rows, not a replacement). Each case runs in a fresh process under
-``valgrind --tool=callgrind --toggle-collect=functools_reduce``: its ticks are driven by
-``functools.reduce``, so only they are counted, after 200 ticks of warm-up; with
+``valgrind --tool=callgrind --toggle-collect=functools_reduce``: its ticks run inside one
+``functools.reduce`` call, so only they are counted, after 200 ticks of warm-up; with
 PYTHONHASHSEED=0 and OPENBLAS_NUM_THREADS=1 (idle OpenBLAS threads spin, and callgrind counts
 them) two runs agree to a few instructions. The cases: the loop ``bench_embedded_loop`` times
 (measure, reference, the controller's step, command, plant step) and its floor (mj_step plus
@@ -35,34 +35,32 @@ ROBOTS = ('single_link', 'two_link_arm', 'arm7')
 WARM_UP = 200
 
 
-def _loop_tick(robot: str, bare: bool) -> Callable[[object, object], None]:
-    """One tick of the embedded loop on ``robot`` (sine PD, no gravity), or of its floor."""
+def _loop_steps(robot: str, bare: bool) -> Callable[[int], None]:
+    """``steps(count)``: ticks of the embedded loop on ``robot`` (sine PD, no gravity), the
+    loop ``bench_embedded_loop`` times, or of its floor."""
     import mujoco
     import numpy as np
-    from bench_embedded_loop import loop_objects
+    from bench_embedded_loop import loop_objects, runner_loop
     plant, controller = loop_objects(robot)
     if bare:
         model, data, n = plant.model, mujoco.MjData(plant.model), plant.description.n_joints
         kp, kd, limit = controller.kp, controller.kd, plant.description.voltage_limits
         q, qd, q_d = np.zeros(n), np.zeros(n), np.full(n, 0.1)
 
-        def tick(_: object, __: object) -> None:
-            data.ctrl[:n] = np.minimum(np.maximum(kp * (q_d - q) - kd * qd, -limit), limit)
-            mujoco.mj_step(model, data, plant.substeps)
-        return tick
-
-    def tick(_: object, __: object) -> None:
-        sample = plant.measure()
-        reference = controller.reference(sample.time)
-        plant.command(controller.step(sample, reference, 0.001))
-        plant.step()
-    return tick
+        def steps(count: int) -> None:
+            for _ in range(count):
+                data.ctrl[:n] = np.minimum(np.maximum(kp * (q_d - q) - kd * qd, -limit), limit)
+                mujoco.mj_step(model, data, plant.substeps)
+        return steps
+    loop = runner_loop(plant, controller, 0.001)
+    return lambda count: loop(count, None)
 
 
-def _run_tick(recorded: bool, folder: str) -> Callable[[object, object], None]:
-    """One tick of ``runner.run``'s loop on single_link_step (``bench_recording``'s),
-    recorded or not."""
-    from bench_recording import CONFIG, runner_loop
+def _run_steps(recorded: bool, folder: str) -> Callable[[int], None]:
+    """``steps(count)``: ticks of ``runner.run``'s loop on single_link_step
+    (``bench_recording``'s), recorded or not."""
+    from bench_embedded_loop import runner_loop
+    from bench_recording import CONFIG
 
     from robot_control.bag_blocks import start_writer_process
     from robot_control.runner import BagRecorder, build
@@ -75,8 +73,8 @@ def _run_tick(recorded: bool, folder: str) -> Callable[[object, object], None]:
         start_writer_process()
         recorder = BagRecorder(Path(folder) / 'counted.mcap', scenario.controller_name, dt,
                                robot.joint_names, robot.motor_joint_names, None)
-    steps = runner_loop(plant, controller, dt)
-    return lambda _, __: steps(1, recorder)
+    loop = runner_loop(plant, controller, dt)
+    return lambda count: loop(count, recorder)
 
 
 def _count(case: str, ticks: int) -> float:
@@ -94,17 +92,16 @@ def _count(case: str, ticks: int) -> float:
 
 
 def _serve(case: str, ticks: int) -> None:
-    """The counted process: build the case, warm up, then the ticks under reduce."""
+    """The counted process: build the case, warm up, then the ticks inside one reduce call."""
     sys.path.insert(0, str(REPO))
     kind, _, name = case.partition(':')
     with tempfile.TemporaryDirectory() as folder:
-        tick = (_loop_tick(name, kind == 'bare') if kind in ('loop', 'bare')
-                else _run_tick(kind == 'recorded', folder))
+        steps = (_loop_steps(name, kind == 'bare') if kind in ('loop', 'bare')
+                 else _run_steps(kind == 'recorded', folder))
         import gc
         gc.disable()  # (as runner.run does)
-        for _ in range(WARM_UP):
-            tick(None, None)
-        functools.reduce(tick, range(ticks), None)
+        steps(WARM_UP)
+        functools.reduce(lambda _, __: steps(ticks), range(1), None)
 
 
 def rows(quick: bool = False, ticks: int | None = None) -> list[Row]:

@@ -18,8 +18,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Callable
-
+from bench_embedded_loop import runner_loop
 from table import Row
 
 REPO = Path(__file__).resolve().parents[1]
@@ -69,22 +68,6 @@ def replay_rates(bag: Path) -> tuple[float, float, float]:
             pass
     bare = time.perf_counter() - start
     return report.ticks, report.ticks / ours, report.ticks / bare
-
-
-def runner_loop(plant: Any, controller: Any, dt: float
-                ) -> Callable[[int, Any], None]:
-    """``steps(count, recorder)``: ``count`` ticks of ``runner.run``'s loop body, each
-    recorded into ``recorder`` (a BagRecorder) unless it is None."""
-    def steps(count: int, recorder: Any) -> None:
-        for _ in range(count):
-            measurement = plant.measure()
-            reference = controller.reference(measurement.time)
-            command = controller.step(measurement, reference, dt)
-            plant.command(command)
-            if recorder is not None:
-                recorder.tick(measurement, reference, command, controller.last_state)
-            plant.step()
-    return steps
 
 
 def paired_tick_cost(ticks: int, folder: Path, block: int = 1000) -> tuple[float, float]:

@@ -339,7 +339,7 @@ class Plant:
             self._apply_drive_and_load(now)
             mujoco.mj_step(self.model, self.data, self.substeps)
             self._stage1_fresh = False
-        if sum(self._bad_state_counts.tolist()) != self._bad_state_warnings:  # _state_warnings
+        if self._state_warnings() != self._bad_state_warnings:
             self._check_divergence()
         self._state_checked = True
         if self._may_touch and self.data.ncon:  # (reading ncon costs as much as a ufunc)
