@@ -144,6 +144,28 @@ class RigidBodyDynamics:
         placement = self.data.oMf[frame]
         return placement.translation.copy(), placement.rotation.copy()
 
+    def joint_limits(self) -> dict[str, tuple[float, float]]:
+        """{joint: (lower, upper)} of the joints the MJCF limits (its ``range``)."""
+        model, limits = self.model, {}
+        for name in self.robot.joint_names:
+            index = int(model.joints[model.getJointId(name)].idx_q)
+            low, high = float(model.lowerPositionLimit[index]), \
+                float(model.upperPositionLimit[index])
+            if -1e10 < low < high < 1e10:
+                limits[name] = (low, high)
+        return limits
+
+    def reach(self) -> tuple[np.ndarray, float]:
+        """(centre, radius) of a ball holding every pose the task frame can take: the first
+        joint's origin, and the sum of the distances along the chain from it through each
+        joint's origin to the frame (at q = 0; a revolute chain's lengths do not change)."""
+        frame = self._need_frame()
+        pin = self._pin
+        pin.framesForwardKinematics(self.model, self.data, pin.neutral(self.model))
+        points = [self.data.oMi[i].translation.copy() for i in range(1, self.model.njoints)]
+        points.append(self.data.oMf[frame].translation.copy())
+        return points[0], float(sum(np.linalg.norm(b - a) for a, b in zip(points, points[1:])))
+
     def frame_jacobian(self, q: np.ndarray) -> np.ndarray:
         """J(q), 6 x n: (linear; angular) velocity of the task frame, world axes."""
         frame = self._need_frame()

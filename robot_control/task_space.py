@@ -95,6 +95,19 @@ def _smoothstep(s: float) -> tuple[float, float, float]:
             60 * s - 180 * s**2 + 120 * s**3)
 
 
+def _quintic_velocity(s: float) -> tuple[float, float, float]:
+    """s - 6s^3 + 8s^4 - 3s^5 and its derivatives: 0 at both ends but its slope 1 at s = 0."""
+    return (s - 6 * s**3 + 8 * s**4 - 3 * s**5, 1 - 18 * s**2 + 32 * s**3 - 15 * s**4,
+            -36 * s + 96 * s**2 - 60 * s**3)
+
+
+def _quintic_acceleration(s: float) -> tuple[float, float, float]:
+    """(s^2 - 3s^3 + 3s^4 - s^5) / 2 and its derivatives: only its curvature is 1, at s = 0."""
+    return (0.5 * (s**2 - 3 * s**3 + 3 * s**4 - s**5),
+            0.5 * (2 * s - 9 * s**2 + 12 * s**3 - 5 * s**4),
+            0.5 * (2 - 18 * s + 36 * s**2 - 20 * s**3))
+
+
 class TaskTarget:
     """The tool target x_d(t), R_d(t) and the law that turns its error into a_q."""
 
@@ -123,25 +136,54 @@ class TaskTarget:
         quaternion_matrix(values['target.orientation'])
 
     def reset(self) -> None:
-        """Forget the start pose; the next tick's pose becomes it."""
+        """Forget the start pose; the next tick's pose becomes it, and the next tick's time
+        the origin of the target's timeline (``target.start_time`` counts from when the law
+        starts controlling: a late start or a restart still makes the whole approach)."""
         self.start: tuple[np.ndarray, np.ndarray] | None = None
+        self.origin = 0.0
         self.posture: np.ndarray | None = None
-        self.move: tuple[float, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None \
-            = None
+        # (t0, duration, p0, dp, R0, axis, v0 duration, a0 duration^2)
+        self.move: tuple[float, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                         np.ndarray, np.ndarray] | None = None
 
     def keeping(self, previous: TaskTarget | None) -> TaskTarget:
         """This target with ``previous``'s start pose, posture and move (a gain change between
         two ticks must not re-anchor a ``hold`` at a deflected pose); itself."""
         if previous is not None:
             self.start, self.posture, self.move = previous.start, previous.posture, previous.move
+            self.origin = previous.origin
         return self
 
+    def check_goal(self, position: Any) -> np.ndarray:
+        """``position`` as a float array if the tool can get there; GainError if it is not
+        finite or lies beyond the arm's reach (RigidBodyDynamics.reach)."""
+        goal = np.asarray(position, float)
+        if goal.shape != (3,) or not np.isfinite(goal).all():
+            raise GainError(f'target position {goal.tolist()} is not three finite numbers')
+        centre, radius = self.dynamics.reach()
+        distance = float(np.linalg.norm(goal - centre))
+        if distance > radius:
+            raise GainError(f'target position {goal.tolist()} is out of reach: '
+                            f'{distance:.3g} m from the first joint, the arm reaches '
+                            f'{radius:.3g} m')
+        return goal
+
     def move_to(self, time: float, position: np.ndarray, rotation: np.ndarray,
-                duration: float) -> None:
-        """A quintic move from the pose desired at ``time`` to (position, rotation)."""
-        p0, _, _, R0, _, _ = self.sample(time)
+                duration: float) -> bool:
+        """A move from the pose desired at ``time`` to (position, rotation) over
+        ``duration``: the position a quintic from the desired position, velocity and
+        acceleration then (a new target while a move runs goes on smoothly), the rotation
+        along the geodesic; False (nothing changes) when it is the goal already moved to."""
+        goal = self.check_goal(position)
+        if self.move is not None and np.array_equal(goal, self.move[2] + self.move[3]) and \
+                np.allclose(rotation, self.move[4] @ self.dynamics.rotation_exp(self.move[5]),
+                            atol=1e-12):
+            return False
+        p0, v0, a0, R0, _, _ = self.sample(time)
         axis = self.dynamics.rotation_log(R0.T @ rotation)
-        self.move = (time, duration, p0, np.asarray(position, float) - p0, R0, axis)
+        self.move = (time, duration, p0, goal - p0, R0, axis, v0 * duration,
+                     a0 * duration**2)
+        return True
 
     def sample(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                            np.ndarray, np.ndarray]:
@@ -151,12 +193,21 @@ class TaskTarget:
         zero = np.zeros(3)
         v = self.values
         if self.move is not None:
-            t0, duration, p0, dp, Rs, axis = self.move
-            s, sd, sdd = _smoothstep((time - t0) / duration)
+            t0, duration, p0, dp, Rs, axis, v0, a0 = self.move
+            tau = min(max((time - t0) / duration, 0.0), 1.0)
+            s, sd, sdd = _smoothstep(tau)
+            # the quintic from (0, v0, a0) to (dp, 0, 0) in normalised time: smoothstep for
+            # dp plus the two terms that carry the start's velocity and acceleration
+            h1, h1d, h1dd = _quintic_velocity(tau)
+            h2, h2d, h2dd = _quintic_acceleration(tau)
+            position = p0 + s * dp + h1 * v0 + h2 * a0
+            velocity = (sd * dp + h1d * v0 + h2d * a0) / duration
+            acceleration = (sdd * dp + h1dd * v0 + h2dd * a0) / duration**2
             sd, sdd = sd / duration, sdd / duration**2
             rotation = Rs @ self.dynamics.rotation_exp(s * axis)
-            return (p0 + s * dp, sd * dp, sdd * dp, rotation, Rs @ axis * sd, Rs @ axis * sdd)
-        tau = time - v['target.start_time']
+            return (position, velocity, acceleration, rotation, Rs @ axis * sd,
+                    Rs @ axis * sdd)
+        tau = time - self.origin - v['target.start_time']
         if v['target.type'] == 'hold' or tau < 0.0:
             return x0, zero, zero, R0, zero, zero
         if v['target.type'] == 'circle':
@@ -195,7 +246,7 @@ class TaskTarget:
         """The tool's pose, J, J' q', and its errors against the target at ``time``."""
         x, R, J, bias = self.dynamics.frame_kinematics(q, qd)
         if self.start is None:
-            self.start, self.posture = (x, R), q.copy()
+            self.start, self.posture, self.origin = (x, R), q.copy(), time
         x_d, xd_d, xdd_d, R_d, w_d, wd_d = self.sample(time)
         twist = J @ qd
         return TaskErrors(x, R, J, bias, twist, x - x_d, twist[:3] - xd_d, xdd_d,

@@ -12,12 +12,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
-from typing import Callable, Union
+from typing import Any, Callable, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from robot_control.errors import CommandError, ConfigError
+from robot_control.errors import CommandError, ConfigError, GainError
 
 __all__ = [
     'PolynomialSegment',
@@ -419,3 +419,20 @@ def reference_signal(kind: str, t: ArrayLike, **params: float) -> SignalSample:
     if kind not in _SIGNALS:
         raise ConfigError(f'signal kind {kind!r} is not one of {sorted(_SIGNALS)}')
     return _SIGNALS[kind](t, **params)
+
+
+def check_joint_points(controller: Any, names: list[str],
+                       positions: list[list[float]], velocities: list[list[float]]) -> None:
+    """GainError unless every value is finite and every position inside the joint limits
+    (of a model-based law's model: the MJCF's ranges)."""
+    dynamics = getattr(controller, 'dynamics', None)
+    limits = dynamics.joint_limits() if dynamics is not None else {}
+    for index, (q, v) in enumerate(zip(positions, velocities)):
+        values = list(q) + list(v)
+        if not all(np.isfinite(values)):
+            raise GainError(f'point {index}: {values} is not finite')
+        for name, angle in zip(names or controller.robot.joint_names, q):
+            low, high = limits.get(name, (-np.inf, np.inf))
+            if not low <= angle <= high:
+                raise GainError(f'point {index}: {name} = {angle:g} rad is outside its '
+                                f'limits [{low:g}, {high:g}]')

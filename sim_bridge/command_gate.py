@@ -13,6 +13,12 @@ that sent it (robot_control.messages). The gate decides, per command:
   answers nothing in lockstep; in realtime it counts as stamped when it arrives.
 - ``refuse`` (counted, and a conflict): a command from another source while the drives are
   owned; another source answering the same stamp is the "two controllers" fault.
+
+A source refused while another owned the drives is on *standby*: when the owner leaves, it does
+not take the drives by answering (its intent is the one that was refused: a stale reference,
+a wound-up state); the robot is held (lockstep waits; realtime's watchdog zeroes the volts)
+until it is handed the drives explicitly (``hand_to``: sim_bridge's ``active_controller``). A
+source never refused -- the owner restarted, a controller started after -- may take them.
 """
 
 from __future__ import annotations
@@ -40,6 +46,8 @@ class CommandGate:
     owner: str | None = None
     ignored: dict[str, int] = field(default_factory=dict)
     refused: dict[str, int] = field(default_factory=dict)
+    standby: set[str] = field(default_factory=set)  # refused while another owned the drives
+    assigned: str = ''  # the only source that may take the drives ('' = the first to answer)
 
     def offered(self, stamp_ns: int) -> None:
         """A measurement stamped ``stamp_ns`` went out: its answer is the one awaited."""
@@ -59,8 +67,16 @@ class CommandGate:
         if self.owner is not None and source != self.owner:
             competing = stamp_ns in (self.pending_ns, self.answered_ns)
             what = 'answers the same measurement as' if competing else 'publishes while'
+            self.standby.add(source)
             return self._count(self.refused, REFUSE, f'{source or "an unnamed publisher"} '
                                f'{what} {self.owner} (which owns the drives): two controllers')
+        if self.owner is None and (source in self.standby or
+                                   self.assigned and source != self.assigned):
+            why = (f'the drives are assigned to {self.assigned}' if self.assigned else
+                   'it was refused while another controller owned the drives')
+            return self._count(self.refused, REFUSE, f'{source or "an unnamed publisher"} is '
+                               f'on standby ({why}): hand it the drives with the parameter '
+                               'active_controller')
         if self.lockstep:
             if stamp_ns == self.pending_ns:
                 return self._take(stamp_ns, source)
@@ -72,6 +88,10 @@ class CommandGate:
         if self.answered_ns is not None and stamp_ns <= self.answered_ns:
             return self._count(self.ignored, IGNORE, 'not newer than the last command')
         return self._take(stamp_ns, source)
+
+    def answered_by_plant(self) -> None:
+        """The pending measurement was answered by the plant itself (zero volts at a hand-over)."""
+        self.answered_ns, self.pending_ns = self.pending_ns, None
 
     def _take(self, stamp_ns: int, source: str) -> Verdict:
         self.owner = source
@@ -85,13 +105,24 @@ class CommandGate:
         counts[key] = counts.get(key, 0) + 1
         return Verdict(action, reason)
 
+    def hand_to(self, source: str) -> str | None:
+        """Give the drives to ``source`` ('' = to the first source that answers, standby
+        ones excepted) from the next command on; returns who had them."""
+        owner, self.owner = self.owner, None
+        self.assigned = source
+        self.standby.discard(source)
+        if owner is not None and owner != source:
+            self.standby.add(owner)  # switched out: back only by another hand-over
+        return owner
+
     def release(self) -> str | None:
         """The owner left: the next source to answer takes the drives. Returns who left."""
         owner, self.owner = self.owner, None
         return owner
 
     def reset(self) -> None:
-        """A simulation reset: no owner, nothing answered, nothing pending."""
+        """A simulation reset: no owner, nothing answered, nothing pending (the standby stay
+        on standby: a reset does not choose between controllers)."""
         self.pending_ns = self.answered_ns = self.owner = None
 
     @property

@@ -107,10 +107,12 @@ class SimBridgeNode(Node):
             ('wrench', msgs.WRENCH_STAMPED), ('applied', msgs.JOINT_STATE),
             ('joint_states', msgs.JOINT_STATE))}
         self.create_service(Trigger, '~/reset', self._reset)
-        self.create_service(SetBool, '~/pause', self._pause)
         self.create_service(Trigger, '~/step', self._single_step)
-        self.create_service(Trigger, '~/estop', self._estop)
-        self.create_service(Trigger, '~/clear_estop', self._clear_estop)
+        # the safety services act at the next tick: spin_node's TickLoop answers them between
+        # two ticks, not at its housekeeping rounds
+        self.tick_services = [self.create_service(Trigger, '~/estop', self._estop),
+                              self.create_service(Trigger, '~/clear_estop', self._clear_estop),
+                              self.create_service(SetBool, '~/pause', self._pause)]
         self.add_on_set_parameters_callback(validating(self._check))
         self.add_post_set_parameters_callback(self._apply)
         self.create_timer(0.1, self._watch_graph)
@@ -144,6 +146,8 @@ class SimBridgeNode(Node):
             self.recorders.lag_ns = msgs.nanoseconds(self.plant.parameters['recorder_lag'])
             if 'paused' in changes:
                 self.paused = bool(changes['paused'])
+            if 'active_controller' in changes:
+                self._hand_over(changes['active_controller'])
             self._go_on()  # an answer that came while paused, or a longer lag
         self.get_logger().info(f'parameters changed: {changes}')
 
@@ -228,12 +232,29 @@ class SimBridgeNode(Node):
             with self.lock:
                 self._release(f'{owner} no longer publishes motor_voltage')
 
+    def _hand_over(self, source: str) -> None:
+        """The drives to ``source`` from the next tick, after one period at zero volts: in
+        lockstep zero volts answers the pending measurement, so the incoming law sees a stop
+        and starts from the present state (robot_control.controllers.base ``resume``)
+        (caller holds the lock)."""
+        left = self.gate.hand_to(source)
+        self.plant.hold_zero()
+        if self.mode == 'lockstep' and self.gate.waiting and self.started:
+            self.gate.answered_by_plant()
+            self.answer_ready = True
+        self.get_logger().warn(f'drives handed from {left or "nobody"} to '
+                               f'{source or "the first controller to answer"} (one period at '
+                               'zero volts)')
+
     def _release(self, why: str) -> None:
         left = self.gate.release()
         if left is None:
             return
-        self.get_logger().warn(f'{why}: {left} released the drives; the next controller to '
-                               'answer takes them')
+        standby = ', '.join(sorted(self.gate.standby))
+        self.get_logger().warn(
+            f'{why}: {left} released the drives; the robot is held until a controller takes '
+            'them' + (f' ({standby} on standby: set active_controller to hand one the drives)'
+                      if standby else ''))
         if self.gate.waiting and self.started:
             self._reoffer()
 
@@ -323,7 +344,15 @@ class SimBridgeNode(Node):
         while not self._stop.is_set():
             next_tick += self.period
             with self.lock:
-                if not self.paused:
+                if self.paused:
+                    pass
+                elif self.gate.answered_ns is None:  # no controller has answered yet (start,
+                    # reset): the plant holds still and offers the measurement, as lockstep
+                    if not self.started:
+                        self._publish_measurement()
+                    elif self.supervisor.waited(time.monotonic()) > REOFFER_AFTER:
+                        self._reoffer()
+                else:
                     self._advance()
             lateness = time.monotonic() - next_tick
             self.supervisor.tick(lateness)

@@ -29,6 +29,10 @@ SIM_BRIDGE_PARAMETERS = table([
               'of the slowest robot_control recorder (it holds the next step for it), so a '
               'kill -9 of one loses at most its chunk being filled and this much; 0 = never '
               'wait', minimum=0.0, maximum=60.0),
+    ParamSpec('active_controller', '', '', "the controller node that may own the drives (e.g. "
+              "/impedance_controller); '' = the first to answer, except a node refused while "
+              "another owned them (standby). Setting it hands the drives over at the next "
+              "tick, after one period at zero volts (the incoming law starts from there)"),
     ParamSpec('paused', False, '', 'hold the simulation (also the ~/pause service; started '
               'paused, not even t = 0 goes out); ~/step advances one period while paused'),
     ParamSpec('gravity', True, '', 'gravity on (false: horizontal plane)', runtime=False),

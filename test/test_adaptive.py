@@ -44,11 +44,12 @@ def _rigid_run(controller, seconds):
     theta_hat)."""
     def f(x, u):
         return np.array([x[1], (u - B * x[1] - MGL * np.sin(x[0])) / ML2])
-    x, rows = np.zeros(2), []
+    x, rows, u = np.zeros(2), [], 0.0
     for k in range(int(round(seconds / DT))):
         t = k * DT
+        # the drive applied the last output (a measurement says so: else the law holds theta_hat)
         sample = Measurement(t, ('joint1',), x[:1].copy(), x[1:].copy(), np.zeros(1),
-                             np.zeros(1), np.zeros(1), None)
+                             np.zeros(1), np.array([u]), None)
         reference = controller.reference(t)
         u = float(controller.step(sample, reference, DT)[0])
         rows.append((t, x[0] - reference.position[0], x[1] - reference.velocity[0],

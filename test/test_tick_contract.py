@@ -46,7 +46,30 @@ def test_a_second_source_is_refused_and_named_and_a_release_hands_over():
     assert gate.decide(5 * MS, '/stray', MS).reason.startswith('/stray publishes while /a')
     assert gate.refused_count == 2
     assert gate.release() == '/a'
+    # /b was refused while /a owned the drives: on standby, it does not take them over
+    standby = gate.decide(MS, '/b', MS)
+    assert standby.action == REFUSE and 'on standby' in standby.reason and gate.waiting
+    assert gate.owner is None
+    assert gate.hand_to('/b') is None  # explicitly: sim_bridge's active_controller
     assert gate.decide(MS, '/b', MS).action == ANSWER and gate.owner == '/b'
+
+
+def test_the_owner_restarted_takes_the_drives_again_but_a_switched_out_one_does_not():
+    gate = CommandGate(lockstep=True)
+    gate.offered(0)
+    assert gate.decide(0, '/a', 0).action == ANSWER
+    gate.release()  # /a was killed; its restart has the same name and was never refused
+    gate.offered(MS)
+    assert gate.decide(MS, '/a', MS).action == ANSWER
+    assert gate.hand_to('/b') == '/a'
+    gate.offered(2 * MS)
+    assert gate.decide(2 * MS, '/a', 2 * MS).action == REFUSE  # switched out: standby
+    assert gate.decide(2 * MS, '/c', 2 * MS).action == REFUSE  # assigned to /b alone
+    assert gate.decide(2 * MS, '/b', 2 * MS).action == ANSWER
+    assert gate.hand_to('') == '/b'
+    gate.offered(3 * MS)
+    assert gate.decide(3 * MS, '/b', 3 * MS).action == REFUSE
+    assert gate.decide(3 * MS, '/c', 3 * MS).action == ANSWER  # '' = the first to answer
 
 
 def test_reset_forgets_the_owner_and_every_earlier_answer():
@@ -95,22 +118,23 @@ def test_pid_freezes_its_integral_while_the_drive_overrides_it():
     plant = Plant({'robot': 'single_link', 'gravity': False})
     pid = JointPID(plant.description, {'k_p': [0.003], 'k_d': [0.0001], 'k_i': [0.01]})
     reference = ReferenceSample(np.array([0.2]), np.zeros(1), np.zeros(1))
-    volts = pid.update(_measurement(0.0, 0.0, 0.0), reference, 0.001)
+    volts = pid.step(_measurement(0.0, 0.0, 0.0), reference, 0.001)
     integral = pid.integral.copy()
     assert integral[0] > 0 and pid.last_state['overridden'][0] == 0.0
     # an e-stop: the drive applied 0 V instead of what the PID asked; the integral holds
     for k in range(1, 50):
-        pid.update(_measurement(0.001 * k, 0.0, 0.0), reference, 0.001)
+        pid.step(_measurement(0.001 * k, 0.0, 0.0), reference, 0.001)
         assert pid.last_state['overridden'][0] == 1.0
     assert pid.integral == pytest.approx(integral, abs=0.0)
-    # the drive follows again: integration resumes from where it was
-    out = pid.update(_measurement(0.05, 0.0, float(pid._last_output[0])), reference, 0.001)
+    # the drive follows again: integration resumes from where it was, and the PID joins its
+    # reference from where the joint is (it was re-anchored every tick of the stop): no kick
+    pid.step(_measurement(0.05, 0.0, float(pid._last_output[0])), reference, 0.001)
     assert pid.last_state['overridden'][0] == 0.0 and pid.integral[0] > integral[0]
-    # no wound-up kick: exactly what a PID that was never overridden gives after two ticks
-    fresh = JointPID(pid.robot, pid.values)
-    first = fresh.update(_measurement(0.0, 0.0, 0.0), reference, 0.001)
-    assert first == volts
-    assert fresh.update(_measurement(0.001, 0.0, float(first[0])), reference, 0.001) == out
+    assert pid.resumes == 49 and abs(pid.last_state['error'][0]) < 1e-5  # one tick in
+    joined = [pid.step(_measurement(0.05 + 0.001 * k, 0.0, float(pid._last_output[0])),
+                       reference, 0.001) for k in range(1, int(pid.RESUME_SECONDS / 0.001) + 2)]
+    assert pid.resumed is None and pid.last_state['error'][0] == pytest.approx(0.2 * pid.gear[0])
+    assert max(abs(float(v[0])) for v in joined) < abs(float(volts[0])) * 50
 
 
 def test_a_current_limited_drive_counts_as_an_override_in_the_embedded_runner():
@@ -140,14 +164,14 @@ def test_the_observer_corrects_its_prediction_by_what_the_drive_really_applied()
     assert isinstance(controller, StateFeedbackController)
     reference = controller.reference(0.2)
     first = plant.measure()
-    volts = controller.update(first, reference, 0.001)
+    volts = controller.step(first, reference, 0.001)
     assert volts[0] != 0.0
     predicted = controller.observer.x_hat.copy()  # assumes `volts` is applied over [0, dt)
     plant.hold_zero()  # an e-stop: the drive applies 0 V instead
     plant.step()
     second = plant.measure()
     assert second.voltage[0] == 0.0
-    controller.update(second, reference, 0.001)
+    controller.step(second, reference, 0.001)
     du = (0.0 - volts[0]) * controller.flex.torque_per_volt
     expected = predicted + controller.observer.B_d[:, 0] * du
     used = [controller.last_state[k][0] for k in ('theta_l', 'theta_l_dot', 'theta_m',

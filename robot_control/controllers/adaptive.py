@@ -51,6 +51,7 @@ class AdaptiveController(ModelBasedController):
     """Adaptive inverse dynamics (eq 82) or passivity-based adaptive control (eq 95)."""
 
     NODE_NAME = 'adaptive_controller'
+    INTEGRATED = ('theta_hat',)  # held while the drives override the law (Controller.step)
     PARAMETERS = table([
         ParamSpec('law', 'passivity', '', 'passivity: eq 95 (Slotine-Li); inverse_dynamics: '
                   'eq 82', choices=('passivity', 'inverse_dynamics')),
@@ -167,7 +168,7 @@ class AdaptiveController(ModelBasedController):
         A = theory.error_dynamics(np.diag(self.kp), np.diag(self.kd))
         self.PB = theory.lyapunov_matrix(A, np.diag([q_q] * n + [q_v] * n))[:, n:]
 
-    def reset(self) -> None:
+    def reset_state(self) -> None:
         """theta_hat back to the model's values; no previous velocity (for q'')."""
         if hasattr(self, 'theta_model'):
             self.theta_hat = self.theta_model.copy()

@@ -44,6 +44,16 @@ class Controller(ABC):
     PARAMETERS: ClassVar[ParamTable]
     # ticks a non-finite measurement holds the last output before the output drops to 0 V
     FAULT_HOLD_TICKS: ClassVar[int] = 10
+    # What the law integrates (attribute names: integrals, estimates, admittance state). One
+    # freeze for every law: while the drive did not apply the law's last output (e-stop,
+    # watchdog, a rejected or refused command, the current limit) these keep their values.
+    INTEGRATED: ClassVar[tuple[str, ...]] = ()
+    # a decoupled law (one loop per joint) holds only the joints whose drive was overridden
+    FREEZE_PER_JOINT: ClassVar[bool] = False
+    OVERRIDE_TOLERANCE: ClassVar[float] = 1e-9  # V: applied differs from what the law asked
+    # s over which a law that resumes (after a stop, or started late) joins its reference
+    # from the present state (``resume``)
+    RESUME_SECONDS: ClassVar[float] = 0.5
 
     def __init__(self, robot: RobotDescription, parameters: Mapping[str, Any] | None = None
                  ) -> None:
@@ -63,6 +73,8 @@ class Controller(ABC):
         self.fault = ''  # why the output is held or zero now ('' while measurements are fine)
         self._held_ticks = 0
         self._last_good_output: np.ndarray | None = None
+        self._not_overridden = np.zeros(robot.n_joints, dtype=bool)
+        self.frozen_ticks = 0  # ticks whose integrated state was held (overridden drives)
         self._adopt(values)
         self.reset()
 
@@ -97,21 +109,107 @@ class Controller(ABC):
         """The built-in reference signal at ``time``."""
         return self._signal.sample(time)
 
-    @abstractmethod
     def reset(self) -> None:
-        """Clear integrators, filters and estimates."""
+        """Clear integrators, filters and estimates (``reset_state``); nothing was output."""
+        self._last_output: np.ndarray | None = None
+        self.override = self._not_overridden
+        self.resumed: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, e0, e0')
+        self.resumes = 0  # times the law joined its reference again from the present state
+        self.reset_state()
+
+    @abstractmethod
+    def reset_state(self) -> None:
+        """Clear the law's own integrators, filters and estimates."""
+
+    def overridden(self, measurement: Measurement) -> np.ndarray:
+        """Per joint: the drive did not apply the law's last output (``measurement.voltage``
+        is what it applied over the last period): an e-stop, the watchdog, a refused or
+        rejected command, the current limit."""
+        last = self._last_output
+        if last is None:
+            return self._not_overridden
+        applied = measurement.voltage
+        if applied.tolist() == last.tolist():  # (the rule: the drive applied it exactly)
+            return self._not_overridden
+        return np.abs(applied - last) > self.OVERRIDE_TOLERANCE
+
+    def stopped(self, measurement: Measurement) -> bool:
+        """The drives held zero volts over the last period while the law asked for more:
+        an e-stop, the watchdog, a fault (the current limit never gives exactly 0 V on every
+        motor, another controller's command hardly ever)."""
+        last = self._last_output
+        return last is not None and not any(measurement.voltage.tolist()) and any(
+            last.tolist())
+
+    def resume(self, measurement: Measurement, reference: ReferenceSample) -> None:
+        """Join ``reference`` from the present state over RESUME_SECONDS: the intent of a
+        law that was stopped, or that starts late (a restart), is stale; the robot moves on
+        from where it is, not from where the reference went meanwhile."""
+        q, qd = self.joint_positions(measurement)
+        self.resumed = (measurement.time, q - reference.position, qd - reference.velocity)
+        self.resumes += 1
+
+    def joined(self, reference: ReferenceSample, time: float) -> ReferenceSample:
+        """``reference`` plus the resume offset: a quintic from (e0, e0', 0) at the resume
+        to (0, 0, 0) RESUME_SECONDS later, so the law starts with no error and no jump."""
+        assert self.resumed is not None
+        start, e0, e0_dot = self.resumed
+        length = self.RESUME_SECONDS
+        s = (time - start) / length
+        if s >= 1.0:
+            self.resumed = None
+            return reference
+        s2, s3 = s * s, s * s * s
+        h0 = 1 - 10 * s3 + 15 * s3 * s - 6 * s3 * s2
+        h0d = (-30 * s2 + 60 * s3 - 30 * s3 * s) / length
+        h0dd = (-60 * s + 180 * s2 - 120 * s3) / length**2
+        h1 = length * (s - 6 * s3 + 8 * s3 * s - 3 * s3 * s2)
+        h1d = 1 - 18 * s2 + 32 * s3 - 15 * s3 * s
+        h1dd = (-36 * s + 96 * s2 - 60 * s3) / length
+        return ReferenceSample(reference.position + h0 * e0 + h1 * e0_dot,
+                               reference.velocity + h0d * e0 + h1d * e0_dot,
+                               reference.acceleration + h0dd * e0 + h1dd * e0_dot)
+
+    def held_state(self) -> dict[str, np.ndarray]:
+        """``last_state`` fields that show INTEGRATED state under another name, as held."""
+        return {}
+
+    def _hold(self, before: dict[str, np.ndarray], override: np.ndarray) -> None:
+        """Put back what ``update`` integrated while the drive overrode the law."""
+        for name, value in before.items():
+            if self.FREEZE_PER_JOINT:
+                value = np.where(override, value, getattr(self, name))
+            setattr(self, name, value)
+            if name in self.last_state:
+                self.last_state[name] = value.copy()
+        self.last_state.update(self.held_state())
+        self.frozen_ticks += 1
 
     def step(self, measurement: Measurement, reference: ReferenceSample, dt: float
              ) -> np.ndarray:
-        """``update`` on a finite measurement. A non-finite one (a failed sensor, a diverged
-        simulation) never reaches the law, so its integrators and estimates stay as they
-        were: the last output is held for FAULT_HOLD_TICKS ticks, then the output is zero
-        volts, until a finite measurement comes; counted in ``measurement_faults``."""
+        """``update`` on a finite measurement, with INTEGRATED held where the drive
+        overrode the last output (``overridden``; counted in ``frozen_ticks``). A non-finite
+        measurement (a failed sensor, a diverged simulation) never reaches the law, so its
+        integrators and estimates stay as they were: the last output is held for
+        FAULT_HOLD_TICKS ticks, then the output is zero volts, until a finite measurement
+        comes; counted in ``measurement_faults``."""
         bad = [] if measurement.known_finite else non_finite_fields(measurement)
         if not bad:
             self.fault, self._held_ticks = '', 0
-            output = self.update(measurement, reference, dt)
-            self._last_good_output = output  # (copied only when held)
+            override = self.override = self.overridden(measurement)
+            if override is not self._not_overridden and self.stopped(measurement) or \
+                    self._last_output is None and measurement.time > 0.0:
+                self.resume(measurement, reference)  # (re-anchored every tick of a stop)
+            if self.resumed is not None:
+                reference = self.joined(reference, measurement.time)
+            if override is not self._not_overridden and self.INTEGRATED and override.any():
+                before = {name: np.array(getattr(self, name), dtype=float)
+                          for name in self.INTEGRATED}
+                output = self.update(measurement, reference, dt)
+                self._hold(before, override)
+            else:
+                output = self.update(measurement, reference, dt)
+            self._last_good_output = self._last_output = output  # (copied only when held)
             return output
         self.measurement_faults += 1
         self._held_ticks += 1
@@ -122,7 +220,11 @@ class Controller(ABC):
                       ('holding the last output' if holding else 'zero volts'))
         if holding:
             assert self._last_good_output is not None
-            return np.array(self._last_good_output, dtype=float)
+            self._last_output = np.array(self._last_good_output, dtype=float)
+            return self._last_output
+        # zero volts: the law's intent is void; at the next finite measurement it starts
+        # again from the present state, as a law started late does (``resume``)
+        self._last_output = None
         return np.zeros(self.robot.n_joints)
 
     @abstractmethod

@@ -79,7 +79,15 @@ IMPEDANCE_PARAMETERS = (
     ParamSpec('wrench.filter_cutoff', 0.0, 'Hz', 'first-order low-pass on the F/T reading '
               '(0 = none)', minimum=0.0, maximum=1e5),
     ParamSpec('wrench.tare_at_start', True, '', 'zero the F/T reading on the first tick '
-              '(before contact); ~/tare zeroes it at any time'),
+              '(before contact; refused, with a warning, when the reading says the tool is '
+              'in contact or wrench.offset is given); ~/tare zeroes it at any time'),
+    ParamSpec('wrench.offset', [0.0] * 6, 'N | N.m', 'the F/T bias taken off every reading '
+              '(force; moment, sensor frame): what a tare measured (~/tare and tare_at_start '
+              'set it, so param get shows it; give it to a restarted node)',
+              minimum=-1e4, maximum=1e4, length=6),
+    ParamSpec('wrench.contact_force', 1.0, 'N', 'a reading above this |F| at the first tick '
+              'means contact: tare_at_start refuses to tare there', minimum=0.0,
+              maximum=1e4),
 )
 
 
@@ -111,6 +119,8 @@ class ImpedanceController(ModelBasedController):
     """Impedance, admittance, hybrid impedance and hybrid force/position control (§6-7)."""
 
     NODE_NAME = 'impedance_controller'
+    # the admittance offset (d, d') and the force integral: held while the drives override
+    INTEGRATED = ('offset', 'force_integral')
     PARAMETERS = table([
         *IMPEDANCE_PARAMETERS,
         ParamSpec('allow_unstable', False, '', 'accept gains the checks refuse'),
@@ -204,18 +214,41 @@ class ImpedanceController(ModelBasedController):
             self.sensor = WrenchFilter(values['wrench.filter_cutoff'], self.robot.control_period)
         else:  # a new cutoff keeps the bias and the filter's state
             self.sensor.retune(values['wrench.filter_cutoff'], self.robot.control_period)
+        offset = [float(v) for v in values['wrench.offset']]
+        if offset != getattr(self, '_offset', None):  # given or changed: the bias it is
+            self.sensor.bias, self._offset = np.array(offset), offset
 
-    def reset(self) -> None:
-        """The target from the next tick's pose, no admittance offset, no force integral, the
-        sensor tared again on the first tick if asked."""
+    def reset_state(self) -> None:
+        """The target from the next tick's pose, no admittance offset, no force integral, no
+        filter history. The tare (``wrench.offset``) is kept: a reset never tares again (the
+        tool may be in contact); only ~/tare and a first tick with tare_at_start do."""
         self.task.reset()
+        bias = self.sensor.bias
         self.sensor.reset()
+        self.sensor.bias = bias
         self.offset = np.zeros((self.rows, 2))  # admittance (d, d') per axis
         self.force_integral = np.zeros(self.rows)
-        self.started = False
+        self.tare_refused = ''  # why tare_at_start did not tare ('' when it did or was off)
+        self.tared: np.ndarray | None = None  # a new bias for wrench.offset, once
+        if not hasattr(self, 'started'):
+            self.started = False
 
     def tare(self) -> None:
-        """Zero the F/T reading at the next tick."""
+        """Zero the F/T reading at the next tick (its bias is ``tared`` after that tick)."""
+        self.sensor.tare()
+
+    def _tare_at_start(self, reading: np.ndarray) -> None:
+        """The first tick: tare, unless an offset is given or the reading says contact."""
+        values = self.values
+        force = float(np.linalg.norm(reading[:3] - self.sensor.bias[:3]))
+        if any(values['wrench.offset']):
+            return  # a tare measured before (a restart): wrench.offset is the bias
+        if force > values['wrench.contact_force']:
+            self.tare_refused = (f'tare_at_start refused: the F/T reads |F| = {force:.3g} N > '
+                                 f'wrench.contact_force {values["wrench.contact_force"]:g} N '
+                                 '(the tool is in contact); the reading is used as it is '
+                                 '(set wrench.offset, or ~/tare once out of contact)')
+            return
         self.sensor.tare()
 
     # -- the law -------------------------------------------------------------------------
@@ -225,11 +258,14 @@ class ImpedanceController(ModelBasedController):
         q, qd = self.joint_positions(measurement)
         rows = self.rows
         errors = self.task.errors(measurement.time, q, qd)
-        if not self.started and self.values['wrench.tare_at_start']:
-            self.sensor.tare()
-        self.started = True
         assert measurement.wrench is not None  # the robot has the sensor (__init__)
+        if not self.started and self.values['wrench.tare_at_start']:
+            self._tare_at_start(measurement.wrench)
+        self.started = True
+        taring = self.sensor.tare_pending
         wrench = self.sensor.update(measurement.wrench, errors.rotation)[:rows]
+        if taring:
+            self.tared = self.sensor.bias.copy()
         if rows == 3:
             e, e_dot, xdd_d = errors.position, errors.velocity, errors.xdd_d
         else:
@@ -286,6 +322,10 @@ class ImpedanceController(ModelBasedController):
             'saturated': saturated.astype(float)})
         self.last_state = state
         return voltage
+
+    def held_state(self) -> dict[str, np.ndarray]:
+        """The admittance offset, as held."""
+        return {'admittance_offset': self.offset[:, 0].copy()}
 
     def _natural_inertia(self, q: np.ndarray, jacobian: np.ndarray) -> np.ndarray:
         """diag of Lambda = (J M^-1 J^T)^-1 (pseudo-inverse where J loses rank): the inertia the

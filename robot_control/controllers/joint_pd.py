@@ -27,7 +27,7 @@ class JointPD(Controller):
         self.kp = np.asarray(values['kp'])
         self.kd = np.asarray(values['kd'])
 
-    def reset(self) -> None:
+    def reset_state(self) -> None:
         """Stateless."""
 
     def update(self, measurement: Measurement, reference: ReferenceSample, dt: float

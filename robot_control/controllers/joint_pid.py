@@ -87,7 +87,8 @@ class JointPID(Controller):
     PARAMETERS = PID_PARAMETERS
     STATE_FIELDS = ('error', 'integral', 'feedforward', 'voltage', 'saturated', 'overridden',
                     'k_p', 'k_d', 'k_i', 'k_p_joint', 'k_d_joint', 'k_i_joint')
-    OVERRIDE_TOLERANCE = 1e-9  # V: applied differs from what we asked
+    INTEGRATED = ('integral',)
+    FREEZE_PER_JOINT = True  # one loop per joint: only an overridden joint's integral holds
 
     def __init__(self, robot, parameters=None) -> None:
         self._robot_models = reduced_joint_models(robot)
@@ -225,13 +226,12 @@ class JointPID(Controller):
         cutoff = values['derivative_filter_cutoff']
         self._filter_cutoff = cutoff
 
-    def reset(self) -> None:
+    def reset_state(self) -> None:
         """Zero integrator and derivative filter."""
         n = self.robot.n_joints
         self.integral = np.zeros(n)
         self.derivative = np.zeros(n)
         self._filter_primed = False
-        self._last_output: np.ndarray | None = None
 
     # -- the law ----------------------------------------------------------------------------
     def update(self, measurement: Measurement, reference: ReferenceSample, dt: float
@@ -256,23 +256,12 @@ class JointPID(Controller):
         voltage = torque / self.torque_per_volt
         applied = self.saturate(voltage)
         saturated = applied != voltage
-        overridden = self.overridden(measurement)
-        before = self.integral
         self._integrate(error, torque, applied * self.torque_per_volt, saturated, dt)
-        if overridden.any():
-            self.integral = np.where(overridden, before, self.integral)
-        self._last_output = applied
         self.last_state = {'error': error, 'integral': self.integral.copy(),
                            'feedforward': feedforward, 'voltage': applied,
                            'saturated': saturated.astype(float),
-                           'overridden': overridden.astype(float), **self.gain_state}
+                           'overridden': self.override.astype(float), **self.gain_state}
         return applied
-
-    def overridden(self, measurement: Measurement) -> np.ndarray:
-        """Per joint: the drive did not apply the last output (it cannot follow this one)."""
-        if self._last_output is None:
-            return np.zeros(self.robot.n_joints, dtype=bool)
-        return np.abs(measurement.voltage - self._last_output) > self.OVERRIDE_TOLERANCE
 
     def _integrate(self, error: np.ndarray, torque: np.ndarray, torque_applied: np.ndarray,
                    saturated: np.ndarray, dt: float) -> None:

@@ -114,7 +114,7 @@ class ModelBasedController(Controller):
         """u = M_hat a_q + C_hat q' + B_hat q' + g_hat (RNEA plus B of eq 55)."""
         return self.dynamics.inverse_dynamics(q, qd, a_q) + self.damping @ qd
 
-    def reset(self) -> None:
+    def reset_state(self) -> None:
         """No state: these laws are static maps of the measurement and the reference."""
 
 
@@ -201,7 +201,7 @@ class InverseDynamics(ModelBasedController):
                            'saturated': saturated.astype(float)}
         return voltage
 
-    def reset(self) -> None:
+    def reset_state(self) -> None:
         """The task target starts again from the pose at the first tick."""
         task: TaskTarget | None = getattr(self, 'task', None)
         if task is not None:

@@ -102,10 +102,9 @@ class StateFeedbackController(Controller):
                 self.observer.reset(estimate)  # a gain change keeps the estimate
         self._design_dt = dt
 
-    def reset(self) -> None:
+    def reset_state(self) -> None:
         """Forget the estimate; the first sample initialises the observer's positions."""
         self._initialised = False
-        self._last_output: np.ndarray | None = None
         if self.observer is not None:
             self.observer.reset()
 
@@ -121,8 +120,7 @@ class StateFeedbackController(Controller):
         if self._design_dt != dt:
             self.design(dt)
         measured = self.measured_state(measurement)
-        overridden = self._last_output is not None and \
-            bool(np.any(np.abs(measurement.voltage - self._last_output) > 1e-9))
+        overridden = bool(self.override.any())
         if overridden and self.observer is not None:
             # the prediction assumed our last output; the drive applied something else (e-stop,
             # watchdog, current limit): x_hat is linear in u, so correct it by B_d du
@@ -140,7 +138,6 @@ class StateFeedbackController(Controller):
         if self.observer is not None:  # predict x_hat at t_k+1 from this tick's u and y
             applied = voltage[0] * self.flex.torque_per_volt
             self.observer.update([applied], [measured[OUTPUT_ROW[self._observed]]])
-        self._last_output = voltage
         self.last_state = {'theta_l': state[0:1], 'theta_l_dot': state[1:2],
                            'theta_m': state[2:3], 'theta_m_dot': state[3:4],
                            'torque': np.array([torque]), 'voltage': voltage,

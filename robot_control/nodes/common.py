@@ -12,7 +12,8 @@ from typing import Any, Callable, Mapping
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import (ConditionReachedException, ExternalShutdownException,
+                             ShutdownException, SingleThreadedExecutor, TimeoutException)
 from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -193,13 +194,17 @@ def take(subscription: Any) -> Any:
 
 class TickLoop:
     """The spin loop: wait on the subscriptions a tick is made of (``node.
-    tick_subscriptions``, once the node names them) in a wait set of their own -- as rclpy's
-    wait_for_message does -- and take each message and call its callback at once; the
+    tick_subscriptions``, once the node names them) and the services that must act at the next
+    tick (``node.tick_services``: an e-stop) in a wait set of their own -- as rclpy's
+    wait_for_message does -- and take each message or request and answer it at once; the
     executor, whose every wake-up rebuilds a wait set of every timer, service and event of
     the node (about a millisecond of Python, as long as a whole tick), runs everything else
-    every HOUSEKEEPING seconds, and whenever no tick came for that long."""
+    every HOUSEKEEPING seconds, and whenever no tick came for that long: every callback ready
+    then, up to HOUSEKEEPING_CALLBACKS (a storm of parameter sets is answered within a few
+    housekeeping rounds, not one callback a round)."""
 
     HOUSEKEEPING = 0.05
+    HOUSEKEEPING_CALLBACKS = 100
 
     def __init__(self, node: Node, executor: SingleThreadedExecutor) -> None:
         self.node, self.executor = node, executor
@@ -207,29 +212,37 @@ class TickLoop:
         self.wait_set_size = 0
         self.last_housekeeping = 0.0
 
-    def _wait_set(self, size: int) -> Any:
+    def _wait_set(self, size: tuple[int, int]) -> Any:
         from rclpy.impl.implementation_singleton import rclpy_implementation
         if self.wait_set is None or self.wait_set_size != size:
-            self.wait_set = rclpy_implementation.WaitSet(size, 0, 0, 0, 0, 0,
+            self.wait_set = rclpy_implementation.WaitSet(size[0], 0, 0, 0, size[1], 0,
                                                          self.node.context.handle)
             self.wait_set_size = size
         return self.wait_set
 
     def spin_once(self) -> None:
-        """The tick messages that came (or a wait of up to HOUSEKEEPING s), then the
-        executor if it is due."""
+        """The tick messages and safety requests that came (or a wait of up to HOUSEKEEPING
+        s), then the executor if it is due."""
         subscriptions = getattr(self.node, 'tick_subscriptions', ())
         if not subscriptions:
             self.executor.spin_once(timeout_sec=0.1)
             return
-        wait_set = self._wait_set(len(subscriptions))
+        services = getattr(self.node, 'tick_services', ())
+        wait_set = self._wait_set((len(subscriptions), len(services)))
         wait_set.clear_entities()
         with ExitStack() as handles:
             for subscription in subscriptions:
                 handles.enter_context(subscription.handle)
                 wait_set.add_subscription(subscription.handle)
+            for service in services:
+                handles.enter_context(service.handle)
+                wait_set.add_service(service.handle)
             wait_set.wait(int(self.HOUSEKEEPING * 1e9))
             ready = wait_set.get_ready_entities('subscription')
+            requests = wait_set.get_ready_entities('service') if services else ()
+        for service in services:
+            if service.handle.pointer in requests:
+                answer(service)
         took = False
         for subscription in subscriptions:
             if subscription.handle.pointer in ready:
@@ -240,7 +253,32 @@ class TickLoop:
         now = time.monotonic()
         if now - self.last_housekeeping >= self.HOUSEKEEPING or not took:
             self.last_housekeeping = now
-            self.executor.spin_once(timeout_sec=0.0)
+            self.housekeeping()
+
+    def housekeeping(self) -> None:
+        """Every executor callback ready now (timers, services, parameters), at most
+        HOUSEKEEPING_CALLBACKS of them."""
+        for _ in range(self.HOUSEKEEPING_CALLBACKS):
+            try:
+                handler, _, _ = self.executor.wait_for_ready_callbacks(0.0)
+            except (TimeoutException, ShutdownException, ConditionReachedException):
+                return
+            handler()
+            if handler.exception() is not None:
+                raise handler.exception()
+
+
+def answer(service: Any) -> None:
+    """Take one request of a service and send its callback's response, outside the executor
+    (as the executor does; a request the executor took first is gone: nothing to do)."""
+    with service.handle:
+        taken = service.handle.service_take_request(service.srv_type.Request)
+    if taken is None:
+        return
+    request, header = taken
+    if header is None:
+        return
+    service.send_response(service.callback(request, service.srv_type.Response()), header)
 
 
 def spin_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -43,9 +43,10 @@ from robot_control.nodes.common import (COMMANDS, DISCOVERY_SETTLE, LATEST, PUBL
 from robot_control.signals import ReferenceSample
 from robot_control.task_space import quaternion_matrix
 from robot_control.ticks import TickAssembler
-from robot_control.trajectories import Trajectory
+from robot_control.trajectories import Trajectory, check_joint_points
 
 STATES, APPLIED, WRENCH = 'joint_states', 'applied_voltage', 'wrench'
+WORLD_FRAMES = ('', 'world')  # the frames a target may be given in (no TF lookup yet)
 
 
 class ControllerNode(Node):
@@ -79,6 +80,9 @@ class ControllerNode(Node):
         self.create_subscription(JointTrajectory, '~/reference', self._on_reference, STREAM)
         self.create_subscription(PoseStamped, '~/target_pose', self._on_target_pose, STREAM)
         self.tick_subscriptions: list[Any] = []  # spin_node's TickLoop waits on these
+        self._tare_said = ''
+        self.refused_inputs: dict[str, int] = {}  # external inputs refused, per topic
+        self.last_refusal = ''
         self._created = time.monotonic()
         self._ready_timer = self.create_timer(0.05, self._subscribe_when_ready)
         self.create_timer(1.0, self._publish_status)
@@ -116,13 +120,17 @@ class ControllerNode(Node):
 
     def _reset(self, request: Trigger.Request, response: Trigger.Response
                ) -> Trigger.Response:
-        """Integrators, filters and estimates back to their start (the next tick uses them)."""
+        """Integrators, filters and estimates back to their start (the next tick uses them,
+        and the law joins its reference from where the robot is); the tare is kept."""
         if self.controller is None:
             response.success, response.message = False, 'not controlling yet'
             return response
         self.controller.reset()
         response.success = True
-        response.message = f'{self.get_name()} reset at t={(self.last_stamp or 0) * 1e-9:.6f} s'
+        response.message = (f'{self.get_name()} reset at t={(self.last_stamp or 0) * 1e-9:.6f} '
+                            's: integrators, filters and estimates; the law starts again from '
+                            'the present state' + ('; the tare (wrench.offset) is kept' if
+                                                   hasattr(self.controller, 'tare') else ''))
         self.get_logger().info(response.message)
         return response
 
@@ -137,15 +145,34 @@ class ControllerNode(Node):
         self.get_logger().info(response.message)
         return response
 
+    def _after_tare(self, controller: Any) -> None:
+        """A tare happened (its bias becomes ``wrench.offset``, so ``param get`` shows it and
+        it can be given back), or tare_at_start refused to tare in contact (WARN)."""
+        bias, controller.tared = controller.tared, None
+        if bias is not None:
+            result = self.set_parameters([Parameter('wrench.offset',
+                                                    Parameter.Type.DOUBLE_ARRAY,
+                                                    [float(v) for v in bias])])[0]
+            if not result.successful:
+                self.get_logger().error(f'the tare could not be kept: {result.reason}')
+        self._tare_said = controller.tare_refused
+        if self._tare_said:
+            self.get_logger().warn(self._tare_said)
+        self._publish_status()
+
     def _on_target_wrench(self, message: WrenchStamped) -> None:
         """F_d through the parameter ``force.target`` (validated like any set, and what
         ``ros2 param get`` shows); the compliance frame's axes."""
         f, n = message.wrench.force, message.wrench.torque
         target = [float(v) for v in (f.x, f.y, f.z, n.x, n.y, n.z)]
+        if message.header.frame_id not in WORLD_FRAMES + ('compliance',):
+            self._refuse_input('~/target_wrench', f'frame_id {message.header.frame_id!r}: '
+                               "give F_d in the compliance frame ('' or 'compliance')")
+            return
         result = self.set_parameters([Parameter('force.target', Parameter.Type.DOUBLE_ARRAY,
                                                  target)])[0]
         if not result.successful:
-            self.get_logger().warn(f'~/target_wrench refused: {result.reason}')
+            self._refuse_input('~/target_wrench', result.reason)
 
     def _publish_status(self) -> None:
         """~/status: running or not, measurement faults, and the values the law runs with
@@ -158,13 +185,26 @@ class ControllerNode(Node):
                   'measurement_faults': str(controller.measurement_faults if controller
                                             else 0),
                   'fault': controller.fault if controller else ''}
+        warning = getattr(controller, 'tare_refused', '') if controller else ''
+        fields |= {'frozen_ticks': str(controller.frozen_ticks if controller else 0),
+                   'resumes': str(controller.resumes if controller else 0),
+                   'refused_inputs': ', '.join(f'{k}: {v}' for k, v in
+                                               self.refused_inputs.items()),
+                   'last_refusal': self.last_refusal, 'warning': warning}
         fields |= {f'param.{k}': json.dumps(v.tolist() if isinstance(v, np.ndarray) else v)
                    for k, v in running.items()}
-        level = DiagnosticStatus.WARN if fields['fault'] or controller is None \
-            else DiagnosticStatus.OK
+        output = controller._last_output if controller is not None else None
+        broken = output is not None and not np.isfinite(output).all()
+        if broken or fields['fault'].endswith('zero volts'):
+            level = DiagnosticStatus.ERROR
+            message = fields['fault'] or 'the law output a non-finite command'
+        elif fields['fault'] or controller is None or warning or self.last_refusal:
+            level = DiagnosticStatus.WARN
+            message = fields['fault'] or warning or self.last_refusal or 'not controlling'
+        else:
+            level, message = DiagnosticStatus.OK, 'controlling'
         self.status_pub.publish(DiagnosticStatus(
-            level=level, name=self.get_name(), message=fields['fault'] or (
-                'controlling' if controller is not None else 'not controlling'),
+            level=level, name=self.get_name(), message=message,
             values=[KeyValue(key=k, value=v) for k, v in fields.items()]))
 
     # -- inputs --------------------------------------------------------------------------
@@ -219,7 +259,9 @@ class ControllerNode(Node):
         self.get_logger().info('ready: answering joint_states')
 
     def _on_reference(self, message: JointTrajectory) -> None:
-        """Follow a trajectory: cubic segments through its points (velocities if given)."""
+        """Follow a trajectory: cubic segments through its points (velocities if given).
+        Refused (counted, WARN): a value that is not finite, a point outside the joint
+        limits, joints that are not the robot's."""
         if self.controller is None:
             return
         start = msgs.seconds(message.header.stamp)
@@ -227,27 +269,51 @@ class ControllerNode(Node):
             start = (self.last_stamp or 0) * 1e-9
         points = [(msgs.seconds(p.time_from_start), list(p.positions), list(p.velocities))
                   for p in message.points]
-        self.trajectory = msgs.trajectory_from_points(self.controller.robot.joint_names,
-                                                      list(message.joint_names), start, points)
+        try:
+            trajectory = msgs.trajectory_from_points(self.controller.robot.joint_names,
+                                                     list(message.joint_names), start, points)
+            check_joint_points(self.controller, list(message.joint_names),
+                               [q for _, q, _ in points], [v for _, _, v in points])
+        except (ConfigError, GainError, ValueError) as error:
+            self._refuse_input('~/reference', str(error))
+            return
+        self.trajectory = trajectory
         self.get_logger().info(f'following a trajectory of {len(points)} points from '
                                f't={start:g} s')
 
+    def _refuse_input(self, topic: str, reason: str) -> None:
+        """An external input that never reaches the law: counted, said (WARN), in ~/status."""
+        self.refused_inputs[topic] = self.refused_inputs.get(topic, 0) + 1
+        self.last_refusal = f'{topic} refused: {reason}'
+        self.get_logger().warn(self.last_refusal)
+        self._publish_status()
+
     def _on_target_pose(self, message: PoseStamped) -> None:
-        """Task space: move the tool to the pose in target.duration (quintic, on SO(3))."""
+        """Task space: move the tool to the pose in target.duration (from the present desired
+        state: a stream of targets moves smoothly; the goal already moved to is not restarted).
+        Refused (counted, WARN): not finite, a frame other than the world, out of reach."""
         task = getattr(self.controller, 'task', None)
         if task is None or task.start is None:
-            self.get_logger().warn('~/target_pose ignored: not a task-space controller that is '
-                                   'running (space: task)')
+            self._refuse_input('~/target_pose', 'not a task-space controller that is running '
+                               '(space: task)')
             return
         p, o = message.pose.position, message.pose.orientation
+        frame = message.header.frame_id
+        if frame not in WORLD_FRAMES:
+            self._refuse_input('~/target_pose', f'frame_id {frame!r}: give the pose in the '
+                               f'world frame ({" or ".join(repr(f) for f in WORLD_FRAMES)})')
+            return
         try:
             rotation = quaternion_matrix([o.w, o.x, o.y, o.z])
-        except GainError as error:
-            self.get_logger().warn(f'~/target_pose ignored: {error}')
+            start = msgs.seconds(message.header.stamp) or (self.last_stamp or 0) * 1e-9
+            moved = task.move_to(start, [p.x, p.y, p.z], rotation,
+                                 self.controller.values['target.duration'])
+        except (GainError, ValueError) as error:
+            self._refuse_input('~/target_pose', str(error))
             return
-        start = msgs.seconds(message.header.stamp) or (self.last_stamp or 0) * 1e-9
-        task.move_to(start, [p.x, p.y, p.z], rotation, self.controller.values['target.duration'])
-        self.get_logger().info(f'moving the tool to ({p.x:g}, {p.y:g}, {p.z:g}) from t={start:g}')
+        if moved:
+            self.get_logger().info(f'moving the tool to ({p.x:g}, {p.y:g}, {p.z:g}) from '
+                                   f't={start:g}')
 
     def _reference(self, time: float) -> ReferenceSample:
         if self.trajectory is None:
@@ -294,6 +360,9 @@ class ControllerNode(Node):
         self.last_stamp = stamp
         reference = self._reference(measurement.time)
         command = controller.step(measurement, reference, dt)
+        if getattr(controller, 'tared', None) is not None or \
+                getattr(controller, 'tare_refused', '') != self._tare_said:
+            self._after_tare(controller)
         mode = controller.fault.rsplit(': ', 1)[-1] if controller.fault else ''
         if mode != self._fault:  # held, zero volts, or fine again: said once each
             if mode:

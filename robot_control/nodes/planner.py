@@ -28,7 +28,7 @@ from robot_control.errors import RobotControlError
 from robot_control.model import RobotDescription, description_from_json
 from robot_control.nodes.common import (LATEST, STREAM, changes_of, declare_table, fill,
                                         spin_node, validating)
-from robot_control.planning.request import PLANNER_PARAMETERS, plan, resolve
+from robot_control.planning.request import PLANNER_PARAMETERS, check_goal, plan, resolve
 
 
 class PlannerNode(Node):
@@ -58,8 +58,12 @@ class PlannerNode(Node):
         self.get_logger().info('waiting for /robot_description from sim_bridge')
 
     def _check(self, changes: dict[str, Any]) -> None:
+        """Refuse what cannot run: ranges, and (once the robot is known) a goal outside the
+        joint limits or in collision -- so ``param get`` shows only a goal that is planned."""
         n = self.robot.n_joints if self.robot is not None else None
-        PLANNER_PARAMETERS.update(self.values, changes, n)
+        candidate = PLANNER_PARAMETERS.update(self.values, changes, n)
+        if self.robot is not None and {'goal', 'scene', 'clearance'} & set(changes):
+            check_goal(self.robot.name, self.robot.joint_names, candidate)
 
     def _apply(self, parameters: list[Parameter]) -> None:
         changes = changes_of(parameters)

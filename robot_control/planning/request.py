@@ -95,6 +95,26 @@ def resolve(values: Mapping[str, Any], n_joints: int) -> dict[str, Any]:
     return PLANNER_PARAMETERS.resolve(dict(values), n_joints, where='planner')
 
 
+def check_goal(robot_name: str, joint_names: Sequence[str], values: Mapping[str, Any]
+               ) -> None:
+    """ConfigError unless ``values['goal']`` has one value per joint, lies inside the joint
+    limits and is clear of the scene's obstacles (the checker the search uses, with its
+    clearance): a goal no plan can reach is refused before it is taken."""
+    v = resolve(values, len(joint_names))
+    goal = np.asarray(v['goal'], float)
+    if goal.shape != (len(joint_names),):
+        raise ConfigError(f'planner: goal needs {len(joint_names)} values (joints '
+                          f'{", ".join(joint_names)})')
+    checker = CollisionChecker(robot_name, v['scene'] or default_scene(robot_name),
+                               margin=v['clearance'])
+    if not checker.within_limits(goal):
+        raise ConfigError(f'planner: goal {goal.tolist()} is outside the joint limits '
+                          f'{checker.lower.tolist()} .. {checker.upper.tolist()}')
+    if checker.in_collision(goal):
+        raise ConfigError(f'planner: goal {goal.tolist()} is in collision (or closer than '
+                          f'the clearance {v["clearance"]:g} m to an obstacle)')
+
+
 def plan(robot_name: str, joint_names: Sequence[str], values: Mapping[str, Any],
          start: Sequence[float]) -> Plan:
     """Plan from ``start`` to ``values['goal']`` among the scene's obstacles (see the module)."""
