@@ -6,7 +6,10 @@ recorder (ours or ``ros2 bag record``) makes a bag that replays exactly, pairing
 Types are from common_interfaces; sensor_msgs/JointState is the one stamped, named vector of
 float64 there, so it carries commands and states too:
 
-- ``joint_states``: position, velocity, effort = r K_m i per encoder channel;
+- ``joint_states``: position, velocity, effort = r K_m i per encoder channel; ``frame_id`` =
+  the plant node that measured it (SIM_BRIDGE in the embedded runner's bags): a controller
+  takes measurements only from the node it is bound to (the one that published
+  ``/robot_description``), as sim_bridge takes commands only from the owner of the drives;
 - ``motor_voltage`` and ``/sim_bridge/applied_voltage``: ``name`` = motor joints, ``effort`` =
   volts (voltage is the effort variable of the drive's electrical port), ``frame_id`` = the node
   that answered (sim_bridge tells two controllers apart by it);
@@ -31,6 +34,7 @@ TOPIC_MOTOR_VOLTAGE = '/motor_voltage'
 TOPIC_WRENCH = '/wrench'
 
 
+SIM_BRIDGE = '/sim_bridge'  # the plant node's name: the source of the embedded runner's bags
 TOPIC_APPLIED_VOLTAGE = '/sim_bridge/applied_voltage'
 # each recorder's newest joint_states stamp taken (sensor_msgs/TimeReference: header.stamp,
 # source = the recorder node): lockstep holds the graph for the slowest (recorder_lag)
@@ -78,9 +82,10 @@ def stamped_seconds(time: float) -> float:
     return sec + nanosec * 1e-9
 
 
-def joint_state(measurement: Measurement) -> dict[str, Any]:
-    """sensor_msgs/JointState: encoder positions and velocities, effort from the current."""
-    return {'header': {'stamp': stamp(measurement.time), 'frame_id': ''},
+def joint_state(measurement: Measurement, source: str = '') -> dict[str, Any]:
+    """sensor_msgs/JointState: encoder positions and velocities, effort from the current;
+    ``frame_id`` = the plant node (``source``)."""
+    return {'header': {'stamp': stamp(measurement.time), 'frame_id': source},
             'name': list(measurement.names),
             'position': measurement.position.tolist(),
             'velocity': measurement.velocity.tolist(),

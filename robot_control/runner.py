@@ -98,8 +98,9 @@ class BagRecorder:
                         msgs.wrench_stamped(time, self.wrench_frame, measurement.wrench)))
         return out + [
             (msgs.TOPIC_APPLIED_VOLTAGE, msgs.JOINT_STATE,
-             msgs.voltages(time, motor_names, measurement.voltage, '/sim_bridge')),
-            (msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE, msgs.joint_state(measurement)),
+             msgs.voltages(time, motor_names, measurement.voltage, msgs.SIM_BRIDGE)),
+            (msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE,
+             msgs.joint_state(measurement, msgs.SIM_BRIDGE)),
             (self.desired, msgs.JOINT_TRAJECTORY,
              msgs.desired_point(time, self.joint_names, reference)),
             (self.state, msgs.JOINT_STATE, msgs.controller_state(time, state)),

@@ -186,6 +186,17 @@ def _header(body: memoryview) -> tuple[Header, int]:
     return Header(Stamp(sec, nanosec), frame), at
 
 
+def read_header(raw: bytes) -> Header | None:
+    """The std_msgs/Header a stamped message's CDR starts with, or None (not little-endian
+    CDR, or malformed)."""
+    if raw[:2] != CDR_LE[:2]:
+        return None
+    try:
+        return _header(memoryview(raw)[4:])[0]
+    except (struct.error, ValueError, UnicodeDecodeError):
+        return None
+
+
 def read_joint_state(raw: bytes) -> JointStateReading | None:
     """A JointState's fields from its CDR, or None when it is not little-endian CDR or is
     malformed (rclpy's deserializer then says what it is)."""

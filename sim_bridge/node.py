@@ -39,8 +39,8 @@ from robot_control import wire
 from robot_control.errors import CommandError
 from robot_control.model import description_to_json
 from robot_control.nodes.common import (DISCOVERY_SETTLE, LATEST, PUBLISHED, QUIET_PUBLISHER,
-                                        STREAM, changes_of, declare_table, spin_node,
-                                        validating)
+                                        STREAM, changes_of, declare_table, node_names,
+                                        spin_node, validating)
 from sim_bridge.command_gate import ANSWER, REFUSE, CommandGate
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.plant import Plant
@@ -48,16 +48,12 @@ from sim_bridge.recorder_pace import RecorderPace
 from sim_bridge.supervisor import Supervisor, request_realtime_scheduling
 
 REOFFER_AFTER = 0.5  # s of wall time without an answer before the measurement is re-sent
+OVERRUN_WARN_PERCENT = 1.0  # realtime: ~/status is WARN past this share of late ticks
 REALTIME_SWITCH_INTERVAL = 2e-4  # s: the longest the pacing thread waits for the GIL
 # Commands: reliable, volatile, deep enough that a flood of stray messages does not push the
 # answer awaited out of the reader's queue.
 INBOX = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-
-
-def _node_names(infos: list[Any]) -> set[str]:
-    """Fully qualified node names of a topic's endpoints."""
-    return {(i.node_namespace.rstrip('/') + '/' + i.node_name) for i in infos}
 
 
 class SimBridgeNode(Node):
@@ -220,13 +216,13 @@ class SimBridgeNode(Node):
         reports its progress is not waited for."""
         if self.recorders.progress:
             with self.lock:
-                self.recorders.keep_only(_node_names(self.get_publishers_info_by_topic(
+                self.recorders.keep_only(node_names(self.get_publishers_info_by_topic(
                     msgs.TOPIC_RECORDER_PROGRESS)))
                 self._go_on()
         owner = self.gate.owner
         if owner is None:
             return
-        publishers = _node_names(self.get_publishers_info_by_topic(
+        publishers = node_names(self.get_publishers_info_by_topic(
             self.resolve_topic_name('motor_voltage')))
         if owner not in publishers:
             with self.lock:
@@ -286,7 +282,7 @@ class SimBridgeNode(Node):
                 sample.time, robot.motor_joint_names, sample.voltage, self.source))))
         messages.append((self.joint_pub, encoders['joint_states'].encode(
             None, stamp, (sample.position, sample.velocity, sample.effort),
-            lambda: msgs.joint_state(sample))))
+            lambda: msgs.joint_state(sample, self.source))))
         self.tick_messages = messages
         if self.mode == 'lockstep':
             self.gate.offered(stamp)
@@ -309,9 +305,9 @@ class SimBridgeNode(Node):
         if time.monotonic() - self._created < DISCOVERY_SETTLE:
             return False
         subscribers = self.get_subscriptions_info_by_topic(self.joint_pub.topic_name)
-        commanders = _node_names(self.get_publishers_info_by_topic(
+        commanders = node_names(self.get_publishers_info_by_topic(
             self.resolve_topic_name('motor_voltage')))
-        if not (_node_names(subscribers) & commanders):
+        if not (node_names(subscribers) & commanders):
             return False
         publishers = [self.joint_pub, self.applied_pub] + \
             ([self.wrench_pub] if self.wrench_pub is not None else [])
@@ -379,8 +375,10 @@ class SimBridgeNode(Node):
                 'obstacle_contacts': str(self.plant.contact_ticks)}
         waiting_long = fields['waiting_for'] != 'nothing' and \
             float(fields['waiting_s']) > self.supervisor.timeout
-        level = DiagnosticStatus.WARN if (fields['stale'] == 'true' or waiting_long
-                                          or self.gate.refused_count) else DiagnosticStatus.OK
+        overrunning = float(fields['overrun_percent']) > OVERRUN_WARN_PERCENT
+        level = DiagnosticStatus.WARN if (fields['stale'] == 'true' or waiting_long or
+                                          overrunning or self.gate.refused_count) \
+            else DiagnosticStatus.OK
         if self.plant.fault:
             level = DiagnosticStatus.ERROR
         self.status_pub.publish(DiagnosticStatus(
@@ -440,7 +438,9 @@ class SimBridgeNode(Node):
         with self.lock:
             self.supervisor.estop(self.get_logger())
             self.plant.hold_zero()
-        response.success, response.message = True, 'e-stop latched: zero volts until ' \
+            at = self.plant.time
+        response.success = True
+        response.message = f'e-stop latched at t={at:.9f} s: zero volts from there until ' \
             '~/clear_estop'
         return response
 

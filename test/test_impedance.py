@@ -146,6 +146,40 @@ def test_a_constant_push_moves_the_tool_as_the_target_impedance_and_rests_at_min
         assert x[-1] - start == pytest.approx(-0.05, rel=0.02)
 
 
+def _fitted_inertia(times: np.ndarray, x: np.ndarray, damping: float, stiffness: float,
+                    force: float) -> float:
+    """The M that makes M x'' + B x' + K x = -F (x(0) = x'(0) = 0) fit the response best."""
+    from scipy.optimize import minimize_scalar
+
+    def squared_error(mass: float) -> float:
+        return float(np.sum((_designed_response(mass, damping, stiffness, force, times)
+                             - x) ** 2))
+    return float(minimize_scalar(squared_error, bounds=(0.3, 3.0), method='bounded').x)
+
+
+@pytest.mark.parametrize('compensated', [True, False])
+def test_the_tool_shows_the_designed_inertia_when_the_sampling_delay_is_compensated(
+        compensated, monkeypatch):
+    """Issue 26: M_d = 1, B_d = 20, K_d = 100 at 1 ms. B (eq 55, 2.5-11 N.m.s/rad here) is
+    cancelled with a velocity a period old unless q' + h a_q is used: the tool then shows
+    M_d + ~h J^-T B J^-1, 13 % heavier (fitted from the response); compensated, within 3 %."""
+    from robot_control.controllers.multivariable import ModelBasedController
+    if not compensated:  # what the law did before: B times the measured velocity
+        monkeypatch.setattr(ModelBasedController, 'inverse_dynamics',
+                            lambda self, q, qd, a_q, hold: self.dynamics.inverse_dynamics(
+                                q, qd, a_q) + self.damping @ qd)
+    log = StateLog()
+    run(_scenario('two_link_push_impedance'), 1.1, on_tick=log)
+    times, x = log.series('tool_position', 0)
+    pushed = times >= 0.1 + 1e-9
+    fitted = _fitted_inertia(times[pushed] - times[pushed][0], x[pushed] - x[0], 20.0, 100.0,
+                             5.0)
+    if compensated:
+        assert fitted == pytest.approx(1.0, rel=0.03)
+    else:
+        assert fitted > 1.08  # the uncompensated delay: the independent check's +13 %
+
+
 def test_hybrid_force_position_holds_the_normal_force_while_sliding_on_the_table():
     """z force controlled (F_d: 5 N down) and x position controlled (a 5 cm quintic slide)
     on a table with Coulomb friction: within 5 % of F_d all along the slide, the path within

@@ -29,7 +29,8 @@ def _rigid_closed_loop(controller, t_end, q0, points=400):
 
     def rhs(t, x):
         q, qd = x[:n], x[n:]
-        volts = controller.update(_measurement(robot, t, q, qd), controller.reference(t), 1e-3)
+        # (a law evaluated in continuous time holds its output for no time: dt = 0)
+        volts = controller.update(_measurement(robot, t, q, qd), controller.reference(t), 0.0)
         assert not controller.last_state['saturated'].any()
         u = volts * controller.input_per_volt
         qdd = np.linalg.solve(dynamics.mass_matrix(q),
@@ -81,8 +82,9 @@ def test_pd_without_compensation_settles_where_kp_error_equals_gravity_on_the_pl
 
 def test_computed_torque_error_follows_the_critically_damped_solution():
     """§5.3, K_P = w^2, K_D = 2w: e(t) = (e0 + (e0' + w e0) t) exp(-w t) on the rigid model to
-    solver tolerance; on the full motor plant within 4 % of e0 (the 1 ms zero-order hold, the
-    encoder's count-difference velocity and the unmodelled inductance: test below)."""
+    solver tolerance; on the full motor plant within 1.5 % of e0 (the 1 ms zero-order hold,
+    the encoder's count-difference velocity -- compensated where B is cancelled -- and the
+    unmodelled inductance: test below)."""
     omega = 20.0
     hold = {'reference.type': 'constant', 'reference.offset': [0.2, -0.3]}
     scenario = _scenario('two_link_computed_torque', controller=hold)
@@ -96,7 +98,7 @@ def test_computed_torque_error_follows_the_critically_damped_solution():
     t = np.asarray(plant_run.time)
     expected = np.stack([theory.computed_torque_error(e, 0.0, omega, t) for e in e0], 1)
     deviation = np.abs(np.asarray(plant_run.position) - hold['reference.offset'] - expected)
-    assert deviation.max() < 0.04 * np.abs(e0).max()
+    assert deviation.max() < 0.015 * np.abs(e0).max()
 
 
 def test_the_neglected_inductance_costs_little_on_the_computed_torque_run():

@@ -101,8 +101,9 @@ def test_slotine_li_lyapunov_function_decays_exponentially_as_eq_89_says(with_b)
 def test_slotine_li_tracks_the_quintic_on_the_motor_plant():
     """Eq 83 on the MuJoCo plant (1 ms ZOH, encoder count-difference velocity, the motors'
     inductance): the two_link_computed_torque move tracked within 5e-5 rad (3 encoder counts),
-    where computed torque with the same exact model keeps millirad errors; B q' is left to
-    damp r (only B v is compensated) where computed torque cancels it with the measured q'."""
+    where computed torque with the same exact model keeps ~0.3 mrad (it cancels B q' with a
+    predicted velocity -- a measured one, a period old, left it millirad errors); B q' is left
+    to damp r here (only B v is compensated)."""
     states = []
     log = run(_scenario('two_link_passivity'), 1.3,
               on_tick=lambda plant, c, k: states.append(dict(c.last_state)))
@@ -112,7 +113,7 @@ def test_slotine_li_tracks_the_quintic_on_the_motor_plant():
                       - np.asarray(computed_torque.desired)).max(axis=0)
     print('max tracking error, Slotine-Li vs computed torque [rad]:', error, ct_error)
     assert error.max() < 5e-5
-    assert error.max() < ct_error.max() / 20
+    assert error.max() < ct_error.max() / 5
     states = states[1:]  # the state after the first tick
     assert max(s['saturated'].max() for s in states) == 0.0
     shapes = {name: value.shape for name, value in states[0].items()}

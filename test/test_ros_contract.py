@@ -11,6 +11,7 @@ import pytest
 
 from conftest import CONFIG, HAVE_RCLPY
 import test_ros_graph as graph
+from ros_harness import stamp_of
 from test_ros_graph import Collector, params, status_fields
 
 pytestmark = pytest.mark.ros
@@ -132,7 +133,12 @@ def test_sim_bridge_kill_and_restart_starts_a_clean_run(ros_graph):
     _assert_fresh_run(_runs(states)[-1], 'pid_step.yaml', 0.5)
 
 
-def test_a_killed_controller_is_noticed_within_a_second_and_replaced(ros_graph):
+def test_a_killed_owner_is_noticed_within_a_second_and_a_refused_standby_never_takes_over(
+        ros_graph):
+    """Issue 25, item 1: the standby (refused while the first owned the drives) does not
+    take the drives when the owner dies -- lockstep holds the robot -- until it is handed them
+    with sim_bridge's active_controller; it then starts from the present state (one period
+    at 0 V, then no error and no kick) and the stamps never skip a tick."""
     ros_graph.start('sim_bridge.node', *params('pid_disturbance.yaml'))
     states = Collector(ros_graph, JointState, '/joint_states', graph.KEEP_ALL)
     first = ros_graph.start('robot_control.nodes.joint_pid_controller',
@@ -149,14 +155,27 @@ def test_a_killed_controller_is_noticed_within_a_second_and_replaced(ros_graph):
     ros_graph.spin_until(lambda: '/joint_pid_controller released the drives' in
                          ros_graph.log('sim_bridge'), 10, 'the drives to be released')
     assert time.monotonic() - killed < 1.0
-    stamp = states.last_stamp()
-    ros_graph.spin_until(lambda: states.last_stamp() > stamp + 0.002, 10,
-                         'the standby to take over')
+    ros_graph.spin_until(lambda: 'on standby' in ros_graph.log('sim_bridge'), 10,
+                         'the standby to be refused again')
+    held = states.last_stamp()
+    ros_graph.spin_for(1.0)  # nothing to wait for: the point is that nothing happens
+    assert states.last_stamp() == held  # lockstep holds the robot: no step from a stale intent
     commands = Collector(ros_graph, JointState, '/motor_voltage', graph.KEEP_ALL)
-    ros_graph.spin_until(lambda: len(commands.messages) > 50, 10, 'the standby commanding')
-    assert {m.header.frame_id for m in commands.messages} == {'/standby'}
-    # one tick per answer, never a skipped one (the pending measurement was re-offered once)
-    stamps = sorted({_ns(m) for m in states.messages if _ns(m) >= round(stamp * 1e9)})
+    applied = Collector(ros_graph, JointState, '/sim_bridge/applied_voltage', graph.KEEP_ALL)
+    control = Collector(ros_graph, JointState, '/standby/state', graph.KEEP_ALL)
+    assert ros_graph.set_parameter('/sim_bridge', 'active_controller', '/standby').successful
+    ros_graph.spin_until(lambda: len(control.messages) > 50, 10, 'the standby commanding')
+    taken = [m for m in commands.messages if stamp_of(m) > held + 1e-9]
+    assert taken and {m.header.frame_id for m in taken} == {'/standby'}
+    # the hand-over period at 0 V, then the standby's first answer starts from where the
+    # joint is: no error at the first tick it controls, no kick in its volts
+    first_applied = next(m for m in applied.messages if stamp_of(m) > held + 1e-9)
+    assert list(first_applied.effort) == [0.0]
+    after = [m for m in control.messages if stamp_of(m) > held + 1e-9]
+    error = [m.position[list(m.name).index('error.0')] for m in after]
+    assert abs(error[0]) < 1e-3 and max(abs(e) for e in error[:50]) < 0.05
+    # one tick per answer, never a skipped one
+    stamps = sorted({_ns(m) for m in states.messages if _ns(m) >= round(held * 1e9)})
     assert np.all(np.diff(stamps) == 1_000_000)
 
 

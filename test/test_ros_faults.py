@@ -65,9 +65,9 @@ def test_a_nan_measurement_holds_the_output_and_is_reported(ros_graph):
         controller that has not subscribed yet misses it, as sim_bridge's re-offers allow."""
         t = k * robot.control_period
         applied = list(commands.last.effort) if commands.last is not None else [0.0]
-        messages = [(applied_pub, msgs.voltages(t, robot.motor_joint_names, applied,
-                                                '/sim_bridge')),
-                    (states_pub, {'header': {'stamp': msgs.stamp(t), 'frame_id': ''},
+        source = node.get_fully_qualified_name()  # the plant here (/robot_description's)
+        messages = [(applied_pub, msgs.voltages(t, robot.motor_joint_names, applied, source)),
+                    (states_pub, {'header': {'stamp': msgs.stamp(t), 'frame_id': source},
                                   'name': list(robot.measured_names), 'position': [position],
                                   'velocity': [0.0], 'effort': [0.0]})]
         before, sent = len(commands.messages), [0.0]

@@ -211,13 +211,18 @@ class Controller(ABC):
                 output = self.update(measurement, reference, dt)
             self._last_good_output = self._last_output = output  # (copied only when held)
             return output
+        return self.hold(f'non-finite {", ".join(bad)} in the measurement at '
+                         f't={measurement.time:.6f} s')
+
+    def hold(self, why: str) -> np.ndarray:
+        """The output for a tick whose measurement cannot be used (``why``): the law never
+        sees it, so its integrators and estimates stay as they were; the last output is held
+        for FAULT_HOLD_TICKS ticks, then zero volts; counted in ``measurement_faults``."""
         self.measurement_faults += 1
         self._held_ticks += 1
         holding = self._last_good_output is not None and \
             self._held_ticks <= self.FAULT_HOLD_TICKS
-        self.fault = (f'non-finite {", ".join(bad)} in the measurement at '
-                      f't={measurement.time:.6f} s: ' +
-                      ('holding the last output' if holding else 'zero volts'))
+        self.fault = f'{why}: ' + ('holding the last output' if holding else 'zero volts')
         if holding:
             assert self._last_good_output is not None
             self._last_output = np.array(self._last_good_output, dtype=float)

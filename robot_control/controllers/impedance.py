@@ -310,7 +310,7 @@ class ImpedanceController(ModelBasedController):
             a_c = self.free * motion_law + self.constrained * force_law
         a_x = self.frame @ a_c if self.rotated else a_c
         a_q, state = self.task.resolve(a_x, errors, q, qd)
-        u = self.inverse_dynamics(q, qd, a_q)
+        u = self.inverse_dynamics(q, qd, a_q, dt)
         if mode != 'admittance':  # a_f = F_e (eq 104): the tool obeys X'' = a_X (eq 109)
             u = u + errors.jacobian[:rows].T @ wrench
         voltage, saturated = self.volts(u)

@@ -110,9 +110,17 @@ class ModelBasedController(Controller):
         applied = self.saturate(wanted)
         return applied, applied != wanted
 
-    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, a_q: np.ndarray) -> np.ndarray:
-        """u = M_hat a_q + C_hat q' + B_hat q' + g_hat (RNEA plus B of eq 55)."""
-        return self.dynamics.inverse_dynamics(q, qd, a_q) + self.damping @ qd
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, a_q: np.ndarray, hold: float
+                         ) -> np.ndarray:
+        """u = M_hat a_q + C_hat q' + B_hat (q' + h a_q) + g_hat (RNEA plus B of eq 55), h =
+        ``hold``, the period the command is held over (0: a law evaluated in continuous time).
+
+        B is cancelled with the velocity the joints will have over the hold interval, not the
+        measured one: the encoder's count-difference velocity is half a period old at t_k and
+        the command acts until t_k + h, so B q' alone lags by h -- an extra inertia h B the
+        law would leave in (13 % on the impedance tool at 1 ms). The law asks for q'' = a_q,
+        so q' + h a_q is that velocity, to first order in h."""
+        return self.dynamics.inverse_dynamics(q, qd, a_q) + self.damping @ (qd + hold * a_q)
 
     def reset_state(self) -> None:
         """No state: these laws are static maps of the measurement and the reference."""
@@ -196,7 +204,7 @@ class InverseDynamics(ModelBasedController):
             state = {'error': error, 'error_dot': error_dot}
         else:
             a_q, state = self.task.joint_acceleration(measurement.time, q, qd)
-        voltage, saturated = self.volts(self.inverse_dynamics(q, qd, a_q))
+        voltage, saturated = self.volts(self.inverse_dynamics(q, qd, a_q, dt))
         self.last_state = {**state, 'a_q': a_q, 'voltage': voltage,
                            'saturated': saturated.astype(float)}
         return voltage
@@ -279,9 +287,9 @@ class RobustInverseDynamics(ModelBasedController):
         delta_a = theory.robust_correction(w, rho, epsilon)
         a_q = reference.acceleration - self.kp * error - self.kd * error_dot + delta_a
         if self.inertia is None:
-            u = self.inverse_dynamics(q, qd, a_q)
+            u = self.inverse_dynamics(q, qd, a_q, dt)
         else:
-            u = self.inertia @ a_q + self.inverse_dynamics(q, qd, np.zeros_like(a_q))
+            u = self.inertia @ a_q + self.inverse_dynamics(q, qd, np.zeros_like(a_q), dt)
         voltage, saturated = self.volts(u)
         radius = self._radius_per_sqrt_rho * np.sqrt(rho)  # ultimate_bound, P fixed
         self.last_state = {

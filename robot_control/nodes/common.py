@@ -82,6 +82,11 @@ QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
 QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
+def node_names(infos: list[Any]) -> set[str]:
+    """Fully qualified node names of a topic's endpoints (get_publishers_info_by_topic)."""
+    return {(i.node_namespace.rstrip('/') + '/' + i.node_name) for i in infos}
+
+
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """A ParameterDescriptor from a declared spec (description with unit, range, read-only)."""
     desc = ParameterDescriptor(name=spec.name, description=spec.describe(),

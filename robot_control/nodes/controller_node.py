@@ -39,7 +39,7 @@ from robot_control.errors import ConfigError, GainError
 from robot_control.model import RobotDescription, description_from_json
 from robot_control.nodes.common import (COMMANDS, DISCOVERY_SETTLE, LATEST, PUBLISHED,
                                         QUIET_PUBLISHER, QUIET_SUBSCRIPTION, STREAM, changes_of,
-                                        declare_table, spin_node, validating)
+                                        declare_table, node_names, spin_node, validating)
 from robot_control.signals import ReferenceSample
 from robot_control.task_space import quaternion_matrix
 from robot_control.ticks import TickAssembler
@@ -81,6 +81,8 @@ class ControllerNode(Node):
         self.create_subscription(PoseStamped, '~/target_pose', self._on_target_pose, STREAM)
         self.tick_subscriptions: list[Any] = []  # spin_node's TickLoop waits on these
         self._tare_said = ''
+        self.plant_names: set[str] = set()  # the node(s) that published /robot_description
+        self.foreign: dict[str, int] = {}  # measurements not from the plant, per topic
         self.refused_inputs: dict[str, int] = {}  # external inputs refused, per topic
         self.last_refusal = ''
         self._created = time.monotonic()
@@ -190,6 +192,10 @@ class ControllerNode(Node):
                    'resumes': str(controller.resumes if controller else 0),
                    'refused_inputs': ', '.join(f'{k}: {v}' for k, v in
                                                self.refused_inputs.items()),
+                   'plant': ', '.join(sorted(self.plant_names)),
+                   'foreign_measurements': ', '.join(f'{k}: {v}' for k, v in
+                                                     self.foreign.items()),
+                   'contested_ticks': str(self.assembler.contested_ticks),
                    'last_refusal': self.last_refusal, 'warning': warning}
         fields |= {f'param.{k}': json.dumps(v.tolist() if isinstance(v, np.ndarray) else v)
                    for k, v in running.items()}
@@ -198,9 +204,13 @@ class ControllerNode(Node):
         if broken or fields['fault'].endswith('zero volts'):
             level = DiagnosticStatus.ERROR
             message = fields['fault'] or 'the law output a non-finite command'
-        elif fields['fault'] or controller is None or warning or self.last_refusal:
+        elif fields['fault'] or controller is None or warning or self.last_refusal or \
+                self.foreign or self.assembler.contested_ticks:
             level = DiagnosticStatus.WARN
-            message = fields['fault'] or warning or self.last_refusal or 'not controlling'
+            message = fields['fault'] or warning or self.last_refusal or (
+                'measurements not from the plant dropped: ' + fields['foreign_measurements']
+                if self.foreign else f'{self.assembler.contested_ticks} contested ticks held'
+                if self.assembler.contested_ticks else 'not controlling')
         else:
             level, message = DiagnosticStatus.OK, 'controlling'
         self.status_pub.publish(DiagnosticStatus(
@@ -209,6 +219,7 @@ class ControllerNode(Node):
 
     # -- inputs --------------------------------------------------------------------------
     def _on_description(self, message: String) -> None:
+        self.plant_names = set()  # bound again at the next measurement
         robot = description_from_json(message.data)
         if robot == self.robot:
             return
@@ -249,12 +260,12 @@ class ControllerNode(Node):
             sides.append((WrenchStamped, 'wrench', WRENCH, wire.read_wrench_stamped))
         self.tick_subscriptions = [self.create_subscription(
             msg_type, topic, lambda raw, part=part, msg_type=msg_type, read=read: self._on_part(
-                part, read(raw) or deserialize_message(raw, msg_type)),
+                part, read(raw) or deserialize_message(raw, msg_type), raw=raw),
             STREAM, raw=True, event_callbacks=QUIET_SUBSCRIPTION)
             for msg_type, topic, part, read in sides]
         self.tick_subscriptions.append(self.create_subscription(
             JointState, 'joint_states', lambda raw: self._on_states(
-                wire.read_joint_state(raw) or deserialize_message(raw, JointState)),
+                wire.read_joint_state(raw) or deserialize_message(raw, JointState), raw),
             STREAM, raw=True, event_callbacks=QUIET_SUBSCRIPTION))
         self.get_logger().info('ready: answering joint_states')
 
@@ -320,24 +331,48 @@ class ControllerNode(Node):
             return self.controller.reference(time)
         return ReferenceSample.of(self.trajectory, time)
 
-    def _on_states(self, message: Any) -> None:
+    def _on_states(self, message: Any, raw: bytes | None = None) -> None:
         """A measurement: answer it when its tick is complete; a re-offered one (the stamp
         answered last) gets the same answer again."""
-        if self.controller is None:
+        if self.controller is None or not self._from_plant(STATES, message):
             return
         stamp = msgs.stamp_ns(message.header.stamp)
         if stamp == self.last_stamp and self.last_answer is not None:
             self.voltage_pub.publish(self.last_answer)
             return
-        self._on_part(STATES, message, stamp)
+        self._on_part(STATES, message, stamp, raw)
 
-    def _on_part(self, part: str, message: Any, stamp: int | None = None) -> None:
+    def _from_plant(self, part: str, message: Any) -> bool:
+        """Whether a measurement comes from the plant this node is bound to -- the node that
+        published /robot_description, named in joint_states' and applied_voltage's frame_id
+        (the wrench's is the sensor frame) -- else it is counted as foreign and dropped."""
+        frame = message.header.frame_id
+        if part == WRENCH:
+            robot = self.robot
+            ok = robot is not None and frame == robot.ft_frame
+        else:
+            if not self.plant_names:
+                self.plant_names = node_names(self.get_publishers_info_by_topic(
+                    '/robot_description'))
+            ok = frame in self.plant_names
+        if not ok:
+            topic = {STATES: 'joint_states', APPLIED: msgs.TOPIC_APPLIED_VOLTAGE,
+                     WRENCH: 'wrench'}[part]
+            self.foreign[topic] = self.foreign.get(topic, 0) + 1
+            if sum(self.foreign.values()) == 1:
+                self.get_logger().warn(f'a {topic} message not from the plant (frame_id '
+                                       f'{frame!r}, bound to {sorted(self.plant_names)}) '
+                                       'dropped; counted in ~/status')
+        return ok
+
+    def _on_part(self, part: str, message: Any, stamp: int | None = None,
+                 raw: bytes | None = None) -> None:
         """File one part of a tick; answer the tick it completes."""
-        if self.controller is None:
+        if self.controller is None or part != STATES and not self._from_plant(part, message):
             return
         if stamp is None:
             stamp = msgs.stamp_ns(message.header.stamp)
-        tick = self.assembler.add(part, stamp, message)
+        tick = self.assembler.add(part, stamp, message, raw)
         if tick is not None:
             self._answer(stamp, tick)
 
@@ -359,7 +394,11 @@ class ControllerNode(Node):
             self.assembler.clear()
         self.last_stamp = stamp
         reference = self._reference(measurement.time)
-        command = controller.step(measurement, reference, dt)
+        if self.assembler.contested:  # a second publisher's part came for this stamp
+            command = controller.hold(f'the measurement at t={measurement.time:.6f} s was '
+                                      'contested (a part of it came twice, different)')
+        else:
+            command = controller.step(measurement, reference, dt)
         if getattr(controller, 'tared', None) is not None or \
                 getattr(controller, 'tare_refused', '') != self._tare_said:
             self._after_tare(controller)

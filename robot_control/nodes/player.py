@@ -79,10 +79,16 @@ def play(node: PlayerNode, bag_path: str, timeout: float) -> tuple[int, float]:
         if stamp in wrenches:
             node.wrench_pub.publish(_copy(wrenches[stamp], WrenchStamped()))
         volts = applied.get(stamp)
-        node.applied_pub.publish(_copy(volts, JointState()) if volts is not None else
-                                 fill(JointState(), msgs.voltages(
-                                     stamp * 1e-9, node.robot.motor_joint_names, previous)))
-        node.state_pub.publish(_copy(state.message, JointState()))
+        # the player is the plant here: its measurements carry its name (controllers take
+        # measurements from the node that published /robot_description only)
+        source = node.get_fully_qualified_name()
+        applied_now = _copy(volts, JointState()) if volts is not None else fill(
+            JointState(), msgs.voltages(stamp * 1e-9, node.robot.motor_joint_names, previous))
+        applied_now.header.frame_id = source
+        node.applied_pub.publish(applied_now)
+        measurement = _copy(state.message, JointState())
+        measurement.header.frame_id = source
+        node.state_pub.publish(measurement)
         if not node.spin_until(lambda: stamp in node.answers, timeout):
             raise RuntimeError(f'no answer to the joint_states of t={stamp * 1e-9}')
         if stamp in recorded:

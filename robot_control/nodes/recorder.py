@@ -27,8 +27,9 @@ from sensor_msgs.msg import TimeReference
 from rosidl_runtime_py.utilities import get_message
 
 from robot_control import messages as msgs
+from robot_control import wire
 from robot_control.bag import RECORDER_PARAMETERS, RawBagWriter
-from robot_control.nodes.common import PROGRESS, RECORDING, declare_table, spin_node
+from robot_control.nodes.common import PROGRESS, RECORDING, declare_table, node_names, spin_node
 
 KNOWN_TYPES = {msgs.TOPIC_JOINT_STATES: msgs.JOINT_STATE,
                msgs.TOPIC_MOTOR_VOLTAGE: msgs.JOINT_STATE,
@@ -60,6 +61,7 @@ class RecorderNode(Node):
         self.failed = False
         # the newest joint_states stamp taken (ns) and the one last reported
         self.taken: int | None = None
+        self.plant_names: set[str] = set()  # who publishes /robot_description
         self._reported: int | None = None
         self._since_report = 0
         self.progress_pub: Any = self.create_publisher(TimeReference,
@@ -87,16 +89,16 @@ class RecorderNode(Node):
         stamped = 'header' in cls.get_fields_and_field_types()
         self.bag.add_topic(topic, msgtype)
 
-        last = {'time': None}
+        last: dict[str, Any] = {'time': None, 'raw': None}
         measurements = topic == msgs.TOPIC_JOINT_STATES
 
         def write(raw: bytes) -> None:
             if stamped:  # CDR: encapsulation (byte 1: 1 = little endian), then header.stamp
                 sec, nanosec = struct.unpack_from('<iI' if raw[1] & 1 else '>iI', raw, 4)
                 log_time = sec * 1_000_000_000 + nanosec
-                if log_time == last['time']:
+                if log_time == last['time'] and raw == last['raw']:
                     return  # sim_bridge re-offered a measurement nobody answered yet
-                last['time'] = log_time
+                last['time'], last['raw'] = log_time, raw
             else:
                 log_time = self.get_clock().now().nanoseconds
             if self.failed:
@@ -112,13 +114,23 @@ class RecorderNode(Node):
                 self.progress_pub = None
                 return
             self.count += 1
-            if measurements:
+            if measurements and self._from_plant(raw):
                 self.taken = log_time
                 self._since_report += 1
                 if self._since_report >= PROGRESS_EVERY:
                     self._report_progress()
         self.subscribed[topic] = self.create_subscription(cls, topic, write, RECORDING, raw=True)
         self.get_logger().info(f'subscribed {topic} [{msgtype}]')
+
+    def _from_plant(self, raw: bytes) -> bool:
+        """A joint_states message from the plant (frame_id: the node that published
+        /robot_description): only those are progress -- a stray (an unstamped ``ros2 topic
+        pub``) is recorded, but cannot make the graph wait for this recorder."""
+        if not self.plant_names:
+            self.plant_names = node_names(self.get_publishers_info_by_topic(
+                '/robot_description'))
+        header = wire.read_header(raw)
+        return header is not None and header.frame_id in self.plant_names
 
     def _report_progress(self) -> None:
         """Tell the graph the newest measurement taken (when it changed)."""
