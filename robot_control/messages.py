@@ -107,17 +107,24 @@ def voltages(time: float, motor_names: Sequence[str], volts: Sequence[float] | n
             'effort': [float(v) for v in volts]}
 
 
-def state_labels(state: Mapping[str, np.ndarray]) -> list[str]:
-    """'field.index' for every value of a controller's last_state."""
-    return [f'{key}.{j}' for key, value in state.items() for j in range(len(value))]
+def state_labels(state: Mapping[str, np.ndarray],
+                 names: Mapping[str, Sequence[str]] | None = None) -> list[str]:
+    """'field.index' for every value of a controller's last_state ('field.name' where
+    ``names`` names a field's values, e.g. theta_hat.tool.m)."""
+    names = names or {}
+    return [f'{key}.{names[key][j]}' if key in names and len(names[key]) == len(value)
+            else f'{key}.{j}' for key, value in state.items() for j in range(len(value))]
 
 
-def controller_state(time: float, state: Mapping[str, np.ndarray]) -> dict[str, Any]:
-    """~/state: a JointState stamped t_k, one 'field.joint' name per value in ``position``."""
+def controller_state(time: float, state: Mapping[str, np.ndarray],
+                     names: Mapping[str, Sequence[str]] | None = None) -> dict[str, Any]:
+    """~/state: a JointState stamped t_k, one 'field.joint' name per value in ``position``
+    (``names``: see state_labels)."""
     values: np.ndarray = np.concatenate([np.asarray(v, float).ravel()
                                          for v in state.values()]) if state else np.zeros(0)
-    return {'header': {'stamp': stamp(time), 'frame_id': ''}, 'name': state_labels(state),
-            'position': values.tolist(), 'velocity': [], 'effort': []}
+    return {'header': {'stamp': stamp(time), 'frame_id': ''},
+            'name': state_labels(state, names), 'position': values.tolist(), 'velocity': [],
+            'effort': []}
 
 
 def wrench_stamped(time: float, frame: str, wrench: np.ndarray) -> dict[str, Any]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import gc
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -66,8 +66,10 @@ class BagRecorder:
 
     def __init__(self, path: str | Path, controller: str, period: float,
                  joint_names: tuple[str, ...], motor_names: tuple[str, ...],
-                 wrench_frame: str | None = None) -> None:
-        """``wrench_frame``: the F/T sensor's frame, None on a robot without one."""
+                 wrench_frame: str | None = None,
+                 state_names: Mapping[str, Sequence[str]] | None = None) -> None:
+        """``wrench_frame``: the F/T sensor's frame, None on a robot without one;
+        ``state_names``: the controller's (Controller.state_names)."""
         self.path = path
         self.period = period
         self.desired = msgs.desired_topic(controller)
@@ -75,6 +77,7 @@ class BagRecorder:
         self.source = f'/{controller}'
         self.joint_names, self.motor_names = joint_names, motor_names
         self.wrench_frame = wrench_frame
+        self.state_names = dict(state_names or {})
         self.bag: TickBagProcess | None = None
         self._times: list[float] = []
         self._rows: list[bytes] = []  # the chunk being filled: one row of bytes per tick
@@ -103,7 +106,8 @@ class BagRecorder:
              msgs.joint_state(measurement, msgs.SIM_BRIDGE)),
             (self.desired, msgs.JOINT_TRAJECTORY,
              msgs.desired_point(time, self.joint_names, reference)),
-            (self.state, msgs.JOINT_STATE, msgs.controller_state(time, state)),
+            (self.state, msgs.JOINT_STATE, msgs.controller_state(time, state,
+                                                                 self.state_names)),
             (msgs.TOPIC_MOTOR_VOLTAGE, msgs.JOINT_STATE,
              msgs.voltages(time, motor_names, command, self.source))]
 
@@ -203,7 +207,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
         log.estimate_truth = getattr(controller, 'true_values')()
     recorder = BagRecorder(record, scenario.controller_name, dt, robot.joint_names,
                            robot.motor_joint_names,
-                           robot.ft_frame if robot.has_ft_sensor else None) if record else None
+                           robot.ft_frame if robot.has_ft_sensor else None,
+                           controller.state_names) if record else None
     # The loop makes no reference cycles (arrays and tuples, freed by reference counting),
     # while the cyclic collector's full scans walk every row the log holds: a cost per tick
     # that grew with the run (x2.7 recorded at 60 s). Off for the loop, back on after it.

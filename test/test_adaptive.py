@@ -10,7 +10,7 @@ import pytest
 from robot_control.analysis import multivariable as theory
 from robot_control.controllers import CONTROLLERS
 from robot_control.controllers.adaptive import AdaptiveController
-from robot_control.errors import GainError
+from robot_control.errors import ConfigError, GainError
 from robot_control.replay import robot_description
 from robot_control.runner import run, run_parameters
 from robot_control.scenario import load_scenario
@@ -153,8 +153,7 @@ def test_gains_and_estimates_are_checked_and_reset_restores_the_model():
     robot = robot_description(scenario)
     controller = CONTROLLERS['adaptive_controller'](robot, scenario.controller)
     before = dict(controller.values)
-    for change, reason in (({'adaptation_gain': [0.0]}, 'is not positive definite'),
-                           ({'adaptation_gain': [-1.0]}, 'below the minimum'),
+    for change, reason in (({'adaptation_gain': [-1.0]}, 'below the minimum'),
                            ({'adaptation_gain': [1.0, 2.0, 3.0]}, '3 values for 2 estimated'),
                            ({'lam': [0.0]}, 'Lambda=diag'), ({'k': [-1.0, 1.0]}, 'below')):
         with pytest.raises(GainError, match=reason):
@@ -163,6 +162,12 @@ def test_gains_and_estimates_are_checked_and_reset_restores_the_model():
     with pytest.raises(Exception, match="no parameter 'tool.mass'"):
         CONTROLLERS['adaptive_controller'](robot, {**scenario.controller,
                                                    'estimate': ['tool.mass']})
+    # issue 26: a name twice would count its column twice in the model; none is an error too
+    for estimate, reason in ((['tool.m', 'tool.m'], 'tool.m given more than once'),
+                             ([], 'name at least one parameter')):
+        with pytest.raises(ConfigError, match=reason):
+            CONTROLLERS['adaptive_controller'](robot, {**scenario.controller,
+                                                       'estimate': estimate})
     model = controller.theta_hat.copy()
     controller.theta_hat = model + 1.0
     controller.reset()
@@ -246,7 +251,8 @@ def test_arm7_tracks_with_adaptation_better_than_without():
     tracking error falls below the same law's with adaptation off."""
     scenario = load_scenario(CONFIG / 'arm7_adaptive.yaml')
     adapted = run(scenario, 1.5)
-    frozen = run(run_parameters(scenario, controller={'adaptation_gain': [1e-9]}), 1.5)
+    frozen = run(run_parameters(scenario, controller={'adaptation_gain': [0.0]}), 1.5)
+    assert np.ptp(np.asarray(frozen.estimate), axis=0).max() == 0.0  # 0 = adaptation off
 
     def late_rms(log):
         error = np.asarray(log.position) - np.asarray(log.desired)

@@ -588,3 +588,23 @@ def test_lyapunov_convention_and_positive_definiteness():
     np.testing.assert_allclose(P, P.T)
     # The transposed convention AP + PAᵀ = −Q does not hold for this non-normal A.
     assert np.linalg.norm(Acl @ P + P @ Acl.T + Q) > 1e-3 * scale
+
+
+def test_every_public_name_of_every_analysis_module_is_reached_from_the_package():
+    """Issue 26: the package docstring's promise -- ``from robot_control.analysis import
+    apparent_mass`` -- for every module it lists, the network and dynamical ones included."""
+    import importlib
+    import inspect
+
+    import robot_control.analysis as package
+    for part in ('routh', 'pid', 'steady_state', 'flexible', 'linear', 'sampled',
+                 'multivariable', 'network', 'dynamical'):
+        module = importlib.import_module(f'robot_control.analysis.{part}')
+        public = [n for n, v in vars(module).items() if not n.startswith('_') and
+                  (inspect.isfunction(v) or inspect.isclass(v)) and
+                  v.__module__ == module.__name__]
+        assert public
+        for name in public:
+            assert getattr(package, name) is getattr(module, name), f'{part}.{name}'
+    from robot_control.analysis import apparent_mass  # noqa: F401
+    assert 'apparent_mass' in dir(package)

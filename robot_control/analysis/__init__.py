@@ -15,6 +15,12 @@ split by topic, one module per part of the notes:
   observer, the sampled PID loop and its spectral radius.
 - ``multivariable``: chapter 5 (eqs 55-75): inverse dynamics error dynamics, Lyapunov matrix,
   the robust correction and its ultimate bound, the gravity offset of plain PD, gain checks.
+- ``network``: chapters 6-7: impedances and admittances, Thevenin/Norton ports, reciprocal
+  bases, task constraints, the apparent mass, impedance and hybrid rules, contact forces.
+- ``dynamical``: chapter 2: simulating a vector field, equilibria, Jacobians, stability.
+
+The names of the last three are reached the same way but loaded on first use (they import
+scipy's integrators and optimisers, which a controller's start does not need).
 
 Conventions (chapter 3 of the notes, with the checklist's errata):
 
@@ -135,3 +141,30 @@ __all__ = [
     'transfer_function',
     'zoh_discretize',
 ]
+
+_ON_FIRST_USE = ('multivariable', 'network', 'dynamical')
+
+
+def _public(module: object) -> list[str]:
+    """A module's public names: its ``__all__``, else what it defines without a leading _."""
+    names = getattr(module, '__all__', None)
+    if names is not None:
+        return list(names)
+    return [name for name, value in vars(module).items() if not name.startswith('_') and
+            getattr(value, '__module__', None) == getattr(module, '__name__', None)]
+
+
+def __getattr__(name: str) -> object:
+    """The public names of the modules loaded on first use (PEP 562)."""
+    import importlib
+    for part in _ON_FIRST_USE:
+        module = importlib.import_module(f'{__name__}.{part}')
+        if name in _public(module):
+            return getattr(module, name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+
+
+def __dir__() -> list[str]:
+    import importlib
+    return sorted(set(__all__) | {n for part in _ON_FIRST_USE for n in _public(
+        importlib.import_module(f'{__name__}.{part}'))})

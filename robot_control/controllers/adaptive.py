@@ -18,7 +18,7 @@ the inverse dynamics law, which needs M_hat^-1, a step that would make M_hat(q) 
 not taken; ``sigma`` (sigma-modification, towards the model's values)
 and ``dead_zone`` (no adaptation while |e| is below it) guard against noise and the motor
 dynamics the law does not model. A non-finite regressor freezes adaptation (counted in
-``~/state``). theta_hat is in ``~/state`` (``theta_hat.<i>``, in ``estimate`` order), and
+``~/state``). theta_hat is in ``~/state`` by name (``theta_hat.tool.m``, ...), and
 ``reset()`` (the controller's ``~/reset`` service) returns it to the model's values.
 """
 
@@ -32,7 +32,7 @@ from robot_control.analysis import multivariable as theory
 from robot_control.controllers.multivariable import (ACCELERATION_GAINS, ALLOW_UNSTABLE,
                                                      MODEL_PARAMETERS, ModelBasedController)
 from robot_control.dynamics import TOOL_BODY, RigidBodyDynamics
-from robot_control.errors import GainError
+from robot_control.errors import ConfigError, GainError
 from robot_control.controllers.passivity import least_joint_inertias
 from robot_control.params import ParamSpec, table
 from robot_control.references import REFERENCE_PARAMETERS
@@ -66,7 +66,8 @@ class AdaptiveController(ModelBasedController):
                   '(nothing known)', choices=('model', 'zero'), runtime=False),
         ParamSpec('adaptation_gain', [1.0], '', 'Gamma^-1 = diag(adaptation_gain), one value '
                   'for every estimated parameter or one per parameter (in estimate order): '
-                  'larger adapts faster', minimum=0.0, maximum=1e9),
+                  'larger adapts faster; 0 = that estimate held (all 0: adaptation off, the '
+                  'fixed-model law for an A/B run)', minimum=0.0, maximum=1e9),
         ParamSpec('sigma', 0.0, '1/s', "sigma-modification: theta_hat' gains "
                   '-sigma (theta_hat - theta_model)', minimum=0.0, maximum=1e3),
         ParamSpec('dead_zone', 0.0, 'rad', 'no adaptation while |q~| is below this',
@@ -81,8 +82,8 @@ class AdaptiveController(ModelBasedController):
 
     # -- gains ----------------------------------------------------------------------------
     def check(self, values: Mapping[str, Any]) -> None:
-        """Gamma positive definite, one gain or one per estimated parameter; then Lambda, K
-        (or K_0, K_1) and the error dynamics as sampled (ModelBasedController.check)."""
+        """Gamma^-1 >= 0 (its range), one gain or one per estimated parameter; then Lambda,
+        K (or K_0, K_1) and the error dynamics as sampled (ModelBasedController.check)."""
         if values['allow_unstable']:
             return
         gains = values['adaptation_gain']
@@ -90,9 +91,6 @@ class AdaptiveController(ModelBasedController):
         if len(gains) not in (1, estimated):
             raise GainError(f'adaptation_gain: {len(gains)} values for {estimated} estimated '
                             'parameters (give one, or one per parameter)')
-        if not min(gains) > 0.0:
-            raise GainError(f'Gamma^-1 = diag({", ".join(f"{g:g}" for g in gains)}) is not '
-                            'positive definite (every adaptation_gain must be > 0)')
         super().check(values)
 
     def positive_gains(self, values: Mapping[str, Any]) -> tuple[tuple[str, str], ...]:
@@ -133,10 +131,19 @@ class AdaptiveController(ModelBasedController):
 
     @staticmethod
     def _estimated_columns(values: Mapping[str, Any], regressor: Regressor) -> np.ndarray:
-        """The columns of ``estimate`` (ConfigError naming an unknown parameter)."""
-        if list(values['estimate']) == ['all']:
+        """The columns of ``estimate`` (ConfigError naming an unknown or repeated parameter,
+        or none at all: a name twice would count its column twice in the model)."""
+        names = list(values['estimate'])
+        if names == ['all']:
             return np.arange(regressor.p)
-        return regressor.indices(list(values['estimate']))
+        if not names:
+            raise ConfigError("estimate: name at least one parameter (or ['all']); to "
+                              'estimate nothing, set adaptation_gain: [0]')
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ConfigError(f'estimate: {", ".join(repeated)} given more than once (each '
+                              'parameter is estimated once)')
+        return regressor.indices(names)
 
     def configure(self, values: Mapping[str, Any]) -> None:
         """The regressor and the estimated columns once; P of eq 80; the gains."""
@@ -148,6 +155,7 @@ class AdaptiveController(ModelBasedController):
             payload = all(n.startswith(f'{TOOL_BODY}.') for n in
                           np.asarray(self.regressor.names)[columns])
             self.split = self.regressor.split(columns)
+            self.state_names = {'theta_hat': list(self.split.names)}
             self.theta_model = self.regressor.true_parameters[columns].copy()
             if values['estimate.start'] == 'zero':
                 self.theta_model[:] = 0.0

@@ -69,6 +69,8 @@ class Controller(ABC):
         self._voltage_limits = robot.voltage_limits
         self._inside_limits = robot.inside_voltage_limits
         self.last_state: dict[str, np.ndarray] = {}
+        # names of a last_state field's values, where an index would not say what they are
+        self.state_names: dict[str, list[str]] = {}
         self.measurement_faults = 0  # ticks whose measurement was not finite
         self.fault = ''  # why the output is held or zero now ('' while measurements are fine)
         self._held_ticks = 0

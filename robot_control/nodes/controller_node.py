@@ -421,7 +421,8 @@ class ControllerNode(Node):
             lambda: msgs.desired_point(time, robot.joint_names, reference)))
         self.state_pub.publish(encoders['state'].encode(
             tuple((key, len(value)) for key, value in state.items()), stamp,
-            tuple(state.values()), lambda: msgs.controller_state(time, state)))
+            tuple(state.values()), lambda: msgs.controller_state(time, state,
+                                                                 controller.state_names)))
 
 
 def run_controller(controller_class: type[Controller], args: list[str] | None = None) -> int:
