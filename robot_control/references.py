@@ -49,6 +49,19 @@ class ReferenceSignal:
         # a zero offset adds nothing to the sine (one ufunc a tick less; 0 + x is x)
         self._sine_offset = self.offset if self.offset.any() else None
 
+    def extremes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The least and the largest q_d per joint over all time (a ramp: unbounded)."""
+        end = self.offset + self.amplitude
+        if self.kind == 'constant':
+            return self.offset, self.offset
+        if self.kind == 'sine':
+            swing = np.abs(self.amplitude)
+            return self.offset - swing, self.offset + swing
+        if self.kind == 'ramp':
+            return (np.where(self.amplitude < 0, -np.inf, self.offset),
+                    np.where(self.amplitude > 0, np.inf, self.offset))
+        return np.minimum(self.offset, end), np.maximum(self.offset, end)
+
     def sample(self, time: float) -> ReferenceSample:
         """q_d, qd_d, qdd_d at ``time`` (exact derivatives); do not modify the arrays."""
         tau = time - self.start_time

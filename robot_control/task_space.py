@@ -135,6 +135,25 @@ class TaskTarget:
             theory.check_sampled_error_dynamics('task space', [kp], [kd], [axis], dt)
         quaternion_matrix(values['target.orientation'])
 
+    @staticmethod
+    def check_reach(dynamics: Any, values: Mapping[str, Any]) -> None:
+        """GainError when the target is one the arm cannot reach: a pose beyond its reach, a
+        circle wider than it (a circle through the start needs radius <= the reach)."""
+        kind = values['target.type']
+        if kind == 'pose':
+            centre, radius = dynamics.reach()
+            distance = float(np.linalg.norm(np.asarray(values['target.position'], float)
+                                            - centre))
+            if distance > radius:
+                raise GainError(f'target.position {list(values["target.position"])} is out '
+                                f'of reach: {distance:.3g} m from the first joint, the arm '
+                                f'reaches {radius:.3g} m')
+        elif kind == 'circle':
+            _, radius = dynamics.reach()
+            if values['target.radius'] > radius:
+                raise GainError(f'target.radius {values["target.radius"]:g} m: a circle wider '
+                                f'than the arm reaches ({radius:.3g} m)')
+
     def reset(self) -> None:
         """Forget the start pose; the next tick's pose becomes it, and the next tick's time
         the origin of the target's timeline (``target.start_time`` counts from when the law

@@ -90,6 +90,12 @@ class Plant:
             raise ConfigError(f'sim_bridge: initial_position has {len(initial)} values, robot '
                               f'{resolved["robot"]!r} has {self.description.n_joints} joints '
                               f'({", ".join(self.description.joint_names)})')
+        for name, angle in zip(self.description.joint_names, initial or ()):
+            joint = self.model.joint(name)
+            low, high = (float(v) for v in joint.range)
+            if bool(self.model.jnt_limited[joint.id]) and not low <= angle <= high:
+                raise ConfigError(f'sim_bridge: initial_position {name} = {angle:g} rad is '
+                                  f'outside its limits [{low:g}, {high:g}]')
         self.model.opt.timestep = resolved['physics_step']
         # a diverging state is latched as a fault here, never silently reset by MuJoCo
         self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET

@@ -265,3 +265,21 @@ def test_a_planner_goal_in_collision_or_beyond_the_limits_is_refused(goal, why):
                                          for _ in range(10_000)) if checker.in_collision(q))
     with pytest.raises(ConfigError, match=why):
         check_goal('two_link_arm', names, {**values, 'goal': goal})
+
+
+# -- what the model can tell is out of reach is refused before the run (issue 26) ----------
+
+@pytest.mark.parametrize('config, sim, controller, why', [
+    ('arm7_pose_target.yaml', {}, {'target.position': [5.0, 0.0, 0.0]}, 'out of reach'),
+    ('two_link_task_circle.yaml', {}, {'target.radius': 2.0}, 'wider than the arm reaches'),
+    ('arm7_joint_quintic.yaml', {}, {'reference.amplitude': [5.0] * 7}, 'outside its limits'),
+    ('arm7_joint_quintic.yaml', {'initial_position': [3.5] + [0.0] * 6}, {},
+     'initial_position joint1 = 3.5 rad is outside its limits'),
+])
+def test_a_target_or_start_the_model_can_tell_is_unreachable_is_refused_before_the_run(
+        config, sim, controller, why):
+    from robot_control.errors import RobotControlError
+    from robot_control.runner import run_parameters
+    scenario = run_parameters(load_scenario(CONFIG / config), sim=sim, controller=controller)
+    with pytest.raises(RobotControlError, match=why):
+        build(scenario)

@@ -85,6 +85,7 @@ class AdaptiveController(ModelBasedController):
         """Gamma^-1 >= 0 (its range), one gain or one per estimated parameter; then Lambda,
         K (or K_0, K_1) and the error dynamics as sampled (ModelBasedController.check)."""
         if values['allow_unstable']:
+            self.check_reach(values)
             return
         gains = values['adaptation_gain']
         estimated = len(self._estimated_columns(values, self._regressor_for_check()))

@@ -151,6 +151,7 @@ class ImpedanceController(ModelBasedController):
             raise GainError(f'selection={selection.tolist()} is not a selection matrix: S = '
                             'diag(selection) must be a projector (S^2 = S), entries 0 or 1')
         quaternion_matrix(values['compliance_frame'], 'compliance_frame')
+        self.check_reach(values)
         if values['allow_unstable']:
             return
         labels = AXES[:rows]

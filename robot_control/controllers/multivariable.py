@@ -21,7 +21,7 @@ from robot_control.controllers.base import Controller
 from robot_control.dynamics import RigidBodyDynamics
 from robot_control.errors import ConfigError, GainError
 from robot_control.params import ParamSpec, table
-from robot_control.references import REFERENCE_PARAMETERS
+from robot_control.references import REFERENCE_PARAMETERS, ReferenceSignal
 from robot_control.signals import Measurement, ReferenceSample
 from robot_control.task_space import TASK_PARAMETERS, TaskTarget
 
@@ -82,13 +82,31 @@ class ModelBasedController(Controller):
         return (('K_P', 'kp'), ('K_D', 'kd'))
 
     def check(self, values: Mapping[str, Any]) -> None:
-        """The diagonal gains positive definite; the error dynamics stable sampled at the
-        plant's period."""
+        """The reference inside the joint limits (check_reach); the diagonal gains positive
+        definite; the error dynamics stable sampled at the plant's period."""
+        self.check_reach(values)
         if values['allow_unstable']:
             return
         for label, name in self.positive_gains(values):
             theory.check_positive_definite(label, values[name], self.robot.joint_names)
         self.check_sampled(values)
+
+    def check_reach(self, values: Mapping[str, Any]) -> None:
+        """GainError when the built-in joint reference leaves a joint's limits (the MJCF's
+        ranges) or a task target is out of the arm's reach: nothing the model can tell is
+        unreachable runs (allow_unstable does not lift this; it is no stability rule)."""
+        model = self._model_for_check()
+        if 'target.type' in values and values.get('space', 'task') == 'task':
+            TaskTarget.check_reach(model, values)
+            return
+        low, high = ReferenceSignal(values).extremes()
+        limits = model.joint_limits()
+        for j, name in enumerate(self.robot.joint_names):
+            if name in limits:
+                lower, upper = limits[name]
+                if low[j] < lower or high[j] > upper:
+                    raise GainError(f'the reference takes {name} to [{low[j]:g}, {high[j]:g}] '
+                                    f'rad, outside its limits [{lower:g}, {upper:g}]')
 
     def check_sampled(self, values: Mapping[str, Any]) -> None:
         """The per-joint error dynamics q~'' + K_D q~' + K_P q~ = 0, as sampled."""
