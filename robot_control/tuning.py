@@ -16,8 +16,9 @@ from robot_control import analysis
 from robot_control.analysis import multivariable
 from robot_control.analysis import network
 from robot_control.controllers import (CONTROLLERS, AdaptiveController, GravityPD,
-                                       ImpedanceController, JointPID, PassivityController,
-                                       RobustInverseDynamics, StateFeedbackController)
+                                       ImpedanceController, InverseDynamics, JointPID,
+                                       PassivityController, RobustInverseDynamics,
+                                       StateFeedbackController)
 from robot_control.controllers.multivariable import ModelBasedController
 from robot_control.errors import GainError
 from robot_control.replay import robot_description
@@ -295,6 +296,32 @@ def _force_report(controller: ImpedanceController, scenario: Scenario) -> list[s
     return lines
 
 
+def _sampling_delay_report(controller: ModelBasedController, scenario: Scenario
+                           ) -> list[str]:
+    """The laws that cancel B (eq 55) with q' + h a_q: the extra inertia the measured q' (a
+    period behind the hold interval) would have left, at the start pose -- h M^-1 B per
+    joint, or h J M^-1 B J+ along the task axes (the tool's M_d x (1 + that)) -- which the
+    compensation removes to first order in h; what remains grows with h^2 and the jerk."""
+    robot = controller.robot
+    h = robot.control_period
+    q0 = np.asarray(scenario.sim.get('initial_position') or np.zeros(robot.n_joints), float)
+    dynamics = controller.dynamics
+    extra = h * np.linalg.solve(dynamics.mass_matrix(q0), controller.damping)
+    task = getattr(controller, 'task', None)
+    if task is None and not isinstance(controller, ImpedanceController):
+        names, shares = robot.joint_names, np.diag(extra)
+    else:
+        rows = 3
+        jacobian = dynamics.frame_jacobian(q0)[:rows]
+        shares = np.diag(jacobian @ extra @ np.linalg.pinv(jacobian))
+        names = ('x', 'y', 'z')
+    listed = ', '.join(f'{n} +{100 * v:.3g} %' for n, v in zip(names, shares) if v > 1e-9)
+    return [f"  sampling delay: B cancelled with q' + h a_q (h = {h:g} s); with the measured "
+            f"q' the inertia shown would be heavier by {listed or 'nothing'} at the start "
+            'pose; the compensation removes this to first order in h (what remains grows with '
+            'h^2 and the jerk)']
+
+
 def analyze(scenario: Scenario, omega_n: float | None = None, zeta: float | None = None
             ) -> list[str]:
     """Lines of text describing the scenario's controller against its nominal model."""
@@ -314,8 +341,11 @@ def analyze(scenario: Scenario, omega_n: float | None = None, zeta: float | None
         lines += _state_feedback_report(controller, dt)
     elif isinstance(controller, ImpedanceController):
         lines += _force_report(controller, scenario)
+        lines += _sampling_delay_report(controller, scenario)
     elif isinstance(controller, ModelBasedController):
         lines += _model_based_report(controller)
+        if isinstance(controller, (InverseDynamics, RobustInverseDynamics)):
+            lines += _sampling_delay_report(controller, scenario)
     else:
         lines.append('  (no analysis for this controller: V = k_p (q_d - q) - k_d qd in volts)')
     return lines

@@ -319,3 +319,14 @@ def test_run_reports_the_tool_error_and_the_wrench_of_a_force_scenario(capsys):
     assert 'final tool position error x - x_d [m]' in out
     wrench = [float(v) for v in out.split('compliance frame) [N, N.m]: ')[1].split()]
     assert wrench[0] == pytest.approx(10.0, rel=0.05)
+
+
+def test_analyze_predicts_the_inertia_the_uncompensated_delay_would_add():
+    """The prediction (h J M^-1 B J+ at the start pose: +15.9 % along x) against the fit of
+    the uncompensated response (+13 %; the fit also sees the motors' and the arm's coupling)
+    -- the same size, so what analyze says the compensation removes is what it removes."""
+    from robot_control.tuning import analyze
+    line = next(line for line in analyze(load_scenario(CONFIG / 'two_link_push_impedance.yaml'))
+                if 'sampling delay' in line)
+    predicted = float(line.split('x +')[1].split(' %')[0]) / 100
+    assert predicted == pytest.approx(0.13, rel=0.25)
