@@ -61,6 +61,26 @@ def _rigid_run(controller, seconds):
     return rows
 
 
+def _continuous_eq_95(lam: float, k: float, gamma: float, seconds: float):
+    """The checklist pendulum under eq 95 integrated as one ODE (no hold, no Euler step):
+    Y = [a, v, sin q] on theta = (ml^2, b, mgl), u = Y theta_hat - K r, theta_hat' =
+    -Gamma^-1 Y^T r, q_d = sin t. The largest |q~| over the last 10 s and theta_hat at the end."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(t, x):
+        q, qd, theta = x[0], x[1], x[2:]
+        error, error_dot = q - np.sin(t), qd - np.cos(t)
+        v, a = np.cos(t) - lam * error, -np.sin(t) - lam * error_dot
+        r = error_dot + lam * error
+        Y = np.array([a, v, np.sin(q)])
+        u = Y @ theta - k * r
+        return np.concatenate([[qd, (u - B * qd - MGL * np.sin(q)) / ML2], -gamma * Y * r])
+    times = np.linspace(seconds - 10.0, seconds, 10001)
+    solution = solve_ivp(rhs, (0.0, seconds), np.zeros(5), t_eval=times, rtol=1e-8,
+                         atol=1e-10)
+    return np.abs(solution.y[0] - np.sin(times)).max(), solution.y[2:, -1]
+
+
 SINE = {'reference.type': 'sine', 'reference.amplitude': [1.0], 'reference.frequency': 1.0,
         'reference.start_time': 0.0}
 
@@ -78,6 +98,12 @@ def test_checklist_pendulum_passivity_adaptive_bound_and_eq_94():
     rows = _rigid_run(controller, 60.0)
     late = max(abs(e) for t, e, _, _ in rows if t >= 50.0)
     assert late < 0.018
+    # the checklist's bound has 15x slack (0.0012 measured): against an independent
+    # continuous-time integration of eq 95 in (ml^2, b, mgl) -- the law written out here --
+    # the project's 1 ms run agrees within 2 %, and halving K or Lambda moves it by ~70 %
+    oracle_late, oracle_theta = _continuous_eq_95(lam=5.0, k=10.0, gamma=5.0, seconds=60.0)
+    assert late == pytest.approx(oracle_late, rel=0.02)
+    assert np.array(rows[-1][3]) * [1.0, 1.0, -G] == pytest.approx(oracle_theta, abs=0.02)
     theta = np.array([r[3] for r in rows]) * [1.0, 1.0, -G]  # as (ml^2, b, mgl)
     assert np.abs(theta).max() < 10.0  # bounded
     assert np.abs(theta[-1] - [ML2, B, MGL]).max() > 0.5  # and not the truth: no PE needed
