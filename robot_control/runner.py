@@ -126,7 +126,9 @@ class BagRecorder:
             row = b''.join(parts)
         except (BufferError, TypeError):  # not contiguous
             row = self._converted(parts, m.time)
-        if len(row) != self._row_bytes:  # another type, or another length
+        if len(row) != self._row_bytes or not _all_float64(state.values(), command):
+            # another length, or another type: a law's int64 array has float64's length
+            # and would be recorded as its raw bytes -- wrong numbers -- unconverted
             row = self._converted(parts, m.time)
         rows = self._rows
         rows.append(row)
@@ -170,6 +172,18 @@ class BagRecorder:
                 self.flush()
             finally:
                 self.bag.close()
+
+
+_FLOAT64 = np.dtype(float)
+
+
+def _all_float64(state: Any, command: Any) -> bool:
+    """Whether a law's per-tick arrays (its state's values, its command) are float64 -- the
+    only values of a tick the plant and the runner do not make themselves."""
+    for value in state:
+        if getattr(value, 'dtype', None) is not _FLOAT64:
+            return False
+    return getattr(command, 'dtype', None) is _FLOAT64
 
 
 def build(scenario: Scenario, edit: Callable | None = None) -> tuple[Any, Controller]:

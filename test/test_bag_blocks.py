@@ -140,6 +140,28 @@ def test_arrays_of_another_type_or_layout_are_recorded_as_their_values(tmp_path,
     assert positions == [0.0, 1.0, 2.0]
 
 
+def test_an_int64_array_from_a_law_on_any_tick_is_recorded_as_its_values(tmp_path):
+    """Issue 26: int64 has float64's size, so its bytes fit a float64 row -- as wrong
+    numbers -- unless every tick's law arrays are checked, not one tick a chunk."""
+    from robot_control.runner import BagRecorder
+    recorder = BagRecorder(tmp_path / 'x.mcap', 'c', 0.001, ('j',), ('j',))
+    reference = ReferenceSample(np.zeros(1), np.zeros(1), np.zeros(1))
+    for k in range(20):
+        measurement = Measurement(k * 0.001, ('j',), np.full(1, k * 1.0), np.zeros(1),
+                                  np.zeros(1), np.zeros(1), np.zeros(1), None)
+        state = {'e': np.array([k, k + 1]) if k in (7, 13) else np.array([0.5, 1.5])}
+        command = np.array([2]) if k == 11 else np.zeros(1)
+        recorder.tick(measurement, reference, command, state)
+    recorder.close()
+    contents = read_bag(tmp_path / 'x.mcap')
+    states = {round(m.stamp_ns / 1e6): list(m.message.position)
+              for m in contents.topic('/c/state')}
+    assert states[7] == [7.0, 8.0] and states[13] == [13.0, 14.0] and states[8] == [0.5, 1.5]
+    commands = {round(m.stamp_ns / 1e6): list(m.message.effort)
+                for m in contents.topic(msgs.TOPIC_MOTOR_VOLTAGE)}
+    assert commands[11] == [2.0] and commands[10] == [0.0]
+
+
 @pytest.mark.parametrize('name', ['two_link_wall', 'two_link_task_circle',
                                   'flexible_state_feedback'])
 def test_a_recorded_run_holds_every_tick_of_every_topic(tmp_path, name):
