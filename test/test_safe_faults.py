@@ -283,3 +283,15 @@ def test_a_target_or_start_the_model_can_tell_is_unreachable_is_refused_before_t
     scenario = run_parameters(load_scenario(CONFIG / config), sim=sim, controller=controller)
     with pytest.raises(RobotControlError, match=why):
         build(scenario)
+
+
+def test_a_reference_shaped_without_its_type_is_refused():
+    """Issue 26: only ``reference.offset`` given silently ran the default 0.5 rad step."""
+    from robot_control.errors import ConfigError
+    from robot_control.scenario import Scenario
+    scenario = load_scenario(CONFIG / 'two_link_computed_torque.yaml')
+    partial = {k: v for k, v in scenario.controller.items() if not k.startswith('reference')}
+    partial['reference.offset'] = [0.1, 0.2]
+    with pytest.raises(ConfigError, match='reference.offset given without reference.type'):
+        build(Scenario(scenario.path, scenario.sim, scenario.controller_name, partial,
+                       scenario.extra))

@@ -14,6 +14,7 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
+from robot_control.errors import ConfigError
 from robot_control.model import RobotDescription
 from robot_control.params import ParamTable
 from robot_control.references import ReferenceSignal
@@ -58,8 +59,19 @@ class Controller(ABC):
     def __init__(self, robot: RobotDescription, parameters: Mapping[str, Any] | None = None
                  ) -> None:
         self.robot = robot
-        values = self.PARAMETERS.resolve(dict(parameters or {}), robot.n_joints,
-                                         where=self.NODE_NAME)
+        given = dict(parameters or {})
+        if 'reference.type' not in given and 'reference.type' in self.PARAMETERS:
+            # what only another signal has, or an offset with no step height: the default
+            # 0.5 rad step would run instead of what the file describes
+            meant: list[str] = [k for k in ('reference.frequency', 'reference.duration')
+                                if k in given]
+            if 'reference.offset' in given and 'reference.amplitude' not in given:
+                meant.insert(0, 'reference.offset')
+            if meant:
+                raise ConfigError(f'{self.NODE_NAME}: {", ".join(meant)} given without '
+                                  'reference.type: say which signal (constant, step, ramp, '
+                                  'sine, quintic); the default is a 0.5 rad step')
+        values = self.PARAMETERS.resolve(given, robot.n_joints, where=self.NODE_NAME)
         self.check(values)
         self.joint_index = basic_index([robot.measured_names.index(n)
                                         for n in robot.joint_names])
