@@ -20,6 +20,8 @@ import numpy as np
 from robot_control.analysis import multivariable as theory
 from robot_control.errors import GainError
 from robot_control.params import ParamSpec
+from robot_control.trajectories import (quintic_acceleration_shape, quintic_velocity_shape,
+                                         smoothstep)
 
 PLANES = {'xz': (0, 2), 'xy': (0, 1), 'yz': (1, 2)}
 
@@ -86,26 +88,6 @@ def quaternion_matrix(wxyz: Any, name: str = 'target.orientation') -> np.ndarray
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
-def _smoothstep(s: float) -> tuple[float, float, float]:
-    """Quintic 10s^3 - 15s^4 + 6s^5 and its first two derivatives, s clamped to [0, 1]."""
-    s = min(max(s, 0.0), 1.0)
-    return (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4,
-            60 * s - 180 * s**2 + 120 * s**3)
-
-
-def _quintic_velocity(s: float) -> tuple[float, float, float]:
-    """s - 6s^3 + 8s^4 - 3s^5 and its derivatives: 0 at both ends but its slope 1 at s = 0."""
-    return (s - 6 * s**3 + 8 * s**4 - 3 * s**5, 1 - 18 * s**2 + 32 * s**3 - 15 * s**4,
-            -36 * s + 96 * s**2 - 60 * s**3)
-
-
-def _quintic_acceleration(s: float) -> tuple[float, float, float]:
-    """(s^2 - 3s^3 + 3s^4 - s^5) / 2 and its derivatives: only its curvature is 1, at s = 0."""
-    return (0.5 * (s**2 - 3 * s**3 + 3 * s**4 - s**5),
-            0.5 * (2 * s - 9 * s**2 + 12 * s**3 - 5 * s**4),
-            0.5 * (2 - 18 * s + 36 * s**2 - 20 * s**3))
 
 
 class TaskTarget:
@@ -214,11 +196,11 @@ class TaskTarget:
         if self.move is not None:
             t0, duration, p0, dp, Rs, axis, v0, a0 = self.move
             tau = min(max((time - t0) / duration, 0.0), 1.0)
-            s, sd, sdd = _smoothstep(tau)
+            s, sd, sdd = smoothstep(tau)
             # the quintic from (0, v0, a0) to (dp, 0, 0) in normalised time: smoothstep for
             # dp plus the two terms that carry the start's velocity and acceleration
-            h1, h1d, h1dd = _quintic_velocity(tau)
-            h2, h2d, h2dd = _quintic_acceleration(tau)
+            h1, h1d, h1dd = quintic_velocity_shape(tau)
+            h2, h2d, h2dd = quintic_acceleration_shape(tau)
             position = p0 + s * dp + h1 * v0 + h2 * a0
             velocity = (sd * dp + h1d * v0 + h2d * a0) / duration
             acceleration = (sdd * dp + h1dd * v0 + h2dd * a0) / duration**2
@@ -232,7 +214,7 @@ class TaskTarget:
         if v['target.type'] == 'circle':
             return self._circle(tau) + (R0, zero, zero)
         position, rotation = self.goal
-        s, sd, sdd = _smoothstep(tau / v['target.duration'])
+        s, sd, sdd = smoothstep(tau / v['target.duration'])
         sd, sdd = sd / v['target.duration'], sdd / v['target.duration']**2
         axis = self.dynamics.rotation_log(R0.T @ rotation) if self.rows == 6 else zero
         dp = position - x0
@@ -248,8 +230,8 @@ class TaskTarget:
         s = tau / ramp
         if s < 1.0:  # phi' = omega smoothstep(s): phi = omega ramp (2.5 s^4 - 3 s^5 + s^6)
             phi = omega * ramp * (2.5 * s**4 - 3 * s**5 + s**6)
-            phi_d = omega * _smoothstep(s)[0]
-            phi_dd = omega * _smoothstep(s)[1] / ramp
+            phi_d = omega * smoothstep(s)[0]
+            phi_dd = omega * smoothstep(s)[1] / ramp
         else:
             phi, phi_d, phi_dd = omega * (0.5 * ramp + tau - ramp), omega, 0.0
         i, j = PLANES[v['target.plane']]

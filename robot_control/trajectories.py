@@ -99,6 +99,26 @@ def quintic_coefficients(q0: ArrayLike, qf: ArrayLike, T: float, v0: ArrayLike =
     return _solve_boundary(T, 5, [q0, v0, a0, qf, vf, af])
 
 
+def smoothstep(s: float) -> tuple[float, float, float]:
+    """Quintic 10s^3 - 15s^4 + 6s^5 and its first two derivatives, s clamped to [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    return (10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4,
+            60 * s - 180 * s**2 + 120 * s**3)
+
+
+def quintic_velocity_shape(s: float) -> tuple[float, float, float]:
+    """s - 6s^3 + 8s^4 - 3s^5 and its derivatives: 0 at both ends but its slope 1 at s = 0."""
+    return (s - 6 * s**3 + 8 * s**4 - 3 * s**5, 1 - 18 * s**2 + 32 * s**3 - 15 * s**4,
+            -36 * s + 96 * s**2 - 60 * s**3)
+
+
+def quintic_acceleration_shape(s: float) -> tuple[float, float, float]:
+    """(s^2 - 3s^3 + 3s^4 - s^5) / 2 and its derivatives: only its curvature is 1, at s = 0."""
+    return (0.5 * (s**2 - 3 * s**3 + 3 * s**4 - s**5),
+            0.5 * (2 * s - 9 * s**2 + 12 * s**3 - 5 * s**4),
+            0.5 * (2 - 18 * s + 36 * s**2 - 20 * s**3))
+
+
 def polynomial_eval(coeffs: ArrayLike, tau: ArrayLike) -> Samples:
     """(q, q̇, q̈) of lowest-first coefficients (rows = powers, columns = joints) at tau."""
     c = np.asarray(coeffs, dtype=float)

@@ -50,6 +50,11 @@ def _force(message) -> float:
     return math.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)
 
 
+def _believed(state) -> float:
+    """|F| the law believes (its measured_wrench: tared, in world axes)."""
+    return math.sqrt(sum(_field(state, f'measured_wrench.{i}') ** 2 for i in range(3)))
+
+
 def _pressing(ros_graph, label: str = 'impedance_controller'):
     """sim_bridge and the impedance law on the wall, run until the contact settled; the
     /wrench collector, the controller's process and the contact force then."""
@@ -111,8 +116,8 @@ def test_restart_and_reset_in_contact_believe_the_force_that_acts(ros_graph):
     ros_graph.start('robot_control.nodes.impedance_controller', *params(WALL), label='again')
     ros_graph.spin_until(lambda: state.last_stamp() > killed + 0.8, 90, 'the restart to run')
     assert 'tare_at_start refused' in ros_graph.log('again')
-    acting = {stamp_of(m): m.wrench.force.x for m in wrench.messages}
-    believed = [(_field(m, 'measured_wrench.0'), acting[stamp_of(m)])
+    acting = {stamp_of(m): _force(m) for m in wrench.messages}  # (sensor frame: |F|)
+    believed = [(_believed(m), acting[stamp_of(m)])
                 for m in state.messages if stamp_of(m) in acting]
     assert believed and all(b == pytest.approx(a, rel=0.02, abs=0.05) for b, a in believed)
     assert max(_force(m) for m in wrench.messages if stamp_of(m) > killed) <= contact * 1.05
@@ -122,8 +127,8 @@ def test_restart_and_reset_in_contact_believe_the_force_that_acts(ros_graph):
     assert answer.success and 'tare (wrench.offset) is kept' in answer.message
     ros_graph.resume()
     ros_graph.spin_until(lambda: state.last_stamp() > reset_at + 0.3, 60, 'after the reset')
-    acting = {stamp_of(m): m.wrench.force.x for m in wrench.messages}
-    later = [(_field(m, 'measured_wrench.0'), acting[stamp_of(m)])
+    acting = {stamp_of(m): _force(m) for m in wrench.messages}
+    later = [(_believed(m), acting[stamp_of(m)])
              for m in state.messages if stamp_of(m) > reset_at and stamp_of(m) in acting]
     assert later and all(b == pytest.approx(a, rel=0.02, abs=0.05) for b, a in later)
 
@@ -182,6 +187,10 @@ def test_bad_pose_targets_are_refused_and_a_stream_of_one_target_moves_once(ros_
 
 
 def test_stray_measurements_change_nothing_the_law_computes_and_are_counted(ros_graph):
+    """Strays as `ros2 topic pub` sends them (frame_id '': finite and NaN /wrench, NaN
+    /joint_states, stamped with the tick the test last saw) never reach the law: every
+    command equals the embedded run's. A forged one (the sensor's frame, the next tick's
+    stamp) contests that tick: held at the last output and counted, never used."""
     from robot_control.runner import run
     from robot_control.scenario import load_scenario
     wrench = Collector(ros_graph, WrenchStamped, '/wrench', KEEP_ALL)
@@ -195,12 +204,9 @@ def test_stray_measurements_change_nothing_the_law_computes_and_are_counted(ros_
     sent = 0
     while wrench.last_stamp() < 0.8:
         now = wrench.messages[-1].header.stamp
-        finite = WrenchStamped()
-        finite.header.stamp, finite.header.frame_id = now, 'ft_site'
-        finite.wrench.force.x = 3.0
-        nan_wrench = WrenchStamped()
-        nan_wrench.header.stamp = now
-        nan_wrench.wrench.force.x = math.nan
+        finite, nan_wrench = WrenchStamped(), WrenchStamped()
+        finite.header.stamp, nan_wrench.header.stamp = now, now
+        finite.wrench.force.x, nan_wrench.wrench.force.x = 3.0, math.nan
         nan_states = JointState(name=['joint1', 'joint2'], position=[math.nan] * 2,
                                 velocity=[0.0] * 2, effort=[0.0] * 2)
         nan_states.header.stamp = now
@@ -214,14 +220,29 @@ def test_stray_measurements_change_nothing_the_law_computes_and_are_counted(ros_
                          'the strays counted')
     fields = status_fields(status.last)
     assert 'wrench' in fields['foreign_measurements'] and \
-        'joint_states' in fields['foreign_measurements']
-    contested = int(fields['contested_ticks'])
+        'joint_states' in fields['foreign_measurements'] and sent > 30
+    assert fields['contested_ticks'] == '0'
     embedded = run(load_scenario(CONFIG / WALL), 1.0)
     by_stamp = {round(t * 1e9): c for t, c in zip(embedded.time, embedded.command)}
-    differing = [m for m in commands.messages if round(stamp_of(m) * 1e9) in by_stamp and
-                 np.abs(np.array(m.effort) - by_stamp[round(stamp_of(m) * 1e9)]).max() > 1e-9]
-    assert len(differing) <= contested  # only a contested tick is held, and counted
-    assert sent > 30
+    compared = [np.abs(np.array(m.effort) - by_stamp[round(stamp_of(m) * 1e9)]).max()
+                for m in commands.messages if round(stamp_of(m) * 1e9) in by_stamp]
+    assert len(compared) > 900 and max(compared) == 0.0
+    # a forged wrench for the next tick, sent while the graph is paused: that tick is held
+    held_at = ros_graph.pause(seen_by=wrench)
+    from robot_control import messages as msgs
+    forged = WrenchStamped()
+    stamp = msgs.stamp(held_at + 0.001)
+    forged.header.stamp.sec, forged.header.stamp.nanosec = stamp['sec'], stamp['nanosec']
+    forged.header.frame_id, forged.wrench.force.x = 'ft_site', 3.0
+    stray_wrench.publish(forged)
+    ros_graph.spin_for(0.3)  # (its delivery has no event to wait for)
+    ros_graph.resume()
+    ros_graph.spin_until(lambda: status_fields(status.last).get('contested_ticks') == '1', 20,
+                         'the contested tick counted')
+    ros_graph.spin_until(lambda: commands.last_stamp() > held_at + 0.01, 20, 'ticks after it')
+    answers = {round(stamp_of(m) * 1e6): list(m.effort) for m in commands.messages}
+    tick = round(held_at * 1e6)
+    assert answers[tick + 1000] == answers[tick]  # held, not computed from the forgery
 
 
 def test_unstamped_joint_states_strays_do_not_stall_a_recorded_run(ros_graph, tmp_path):
@@ -298,3 +319,30 @@ def test_a_planner_goal_in_collision_is_refused_and_get_shows_the_goal_that_runs
     beyond = ros_graph.set_parameter('planner', 'goal', [0.0, 5.0])
     assert not beyond.successful and 'outside the joint limits' in beyond.reason
     assert ros_graph.get_parameter('planner', 'goal') == pytest.approx(goal)
+
+
+def test_realtime_start_and_restart_against_the_wall_hit_no_harder_than_the_contact(
+        ros_graph):
+    """Item 8 in realtime (250 Hz): the plant waits for the first answer (no fall before it),
+    and after kill -9 and a restart the law starts from where the tool is, its approach
+    counted from its own first tick: no force above the contact force (it slammed the wall
+    at 36.7 N, 5x, when its move was anchored to absolute sim time)."""
+    realtime = ('-p', 'mode:=realtime', '-p', 'control_period:=0.004')
+    wrench = Collector(ros_graph, WrenchStamped, '/wrench', KEEP_ALL)
+    applied = Collector(ros_graph, JointState, '/sim_bridge/applied_voltage', KEEP_ALL)
+    ros_graph.start('sim_bridge.node', *params(WALL), *realtime)
+    first = ros_graph.start('robot_control.nodes.impedance_controller', *params(WALL),
+                            label='first')
+    ros_graph.spin_until(lambda: wrench.last_stamp() > 1.5, 60, '1.5 s of sim time')
+    # the plant did not step before the first answer: the first applied volts that are not
+    # zero come at the first ticks, not after a fall of a second under gravity
+    moving = next(m for m in applied.messages if any(m.effort))
+    assert stamp_of(moving) <= 0.1
+    contact = max(_force(m) for m in wrench.messages if 1.2 <= stamp_of(m) <= 1.5)
+    assert contact > 5.0
+    ros_graph.stop(first, signal.SIGKILL)
+    killed = wrench.last_stamp()
+    ros_graph.start('robot_control.nodes.impedance_controller', *params(WALL), label='again')
+    ros_graph.spin_until(lambda: wrench.last_stamp() > killed + 2.0, 60, 'the restart to run')
+    after = [_force(m) for m in wrench.messages if stamp_of(m) > killed]
+    assert max(after) <= contact * 1.1

@@ -19,6 +19,7 @@ from robot_control.model import RobotDescription
 from robot_control.params import ParamTable
 from robot_control.references import ReferenceSignal
 from robot_control.signals import Measurement, ReferenceSample, basic_index
+from robot_control.trajectories import quintic_velocity_shape, smoothstep
 
 
 _MEASURED = ('position', 'velocity', 'effort', 'voltage', 'wrench')
@@ -173,16 +174,12 @@ class Controller(ABC):
         if s >= 1.0:
             self.resumed = None
             return reference
-        s2, s3 = s * s, s * s * s
-        h0 = 1 - 10 * s3 + 15 * s3 * s - 6 * s3 * s2
-        h0d = (-30 * s2 + 60 * s3 - 30 * s3 * s) / length
-        h0dd = (-60 * s + 180 * s2 - 120 * s3) / length**2
-        h1 = length * (s - 6 * s3 + 8 * s3 * s - 3 * s3 * s2)
-        h1d = 1 - 18 * s2 + 32 * s3 - 15 * s3 * s
-        h1dd = (-36 * s + 96 * s2 - 60 * s3) / length
-        return ReferenceSample(reference.position + h0 * e0 + h1 * e0_dot,
-                               reference.velocity + h0d * e0 + h1d * e0_dot,
-                               reference.acceleration + h0dd * e0 + h1dd * e0_dot)
+        rise, rise_d, rise_dd = smoothstep(s)  # e0 (1 - rise) + e0' length h1
+        h1, h1_d, h1_dd = quintic_velocity_shape(s)
+        return ReferenceSample(
+            reference.position + (1.0 - rise) * e0 + length * h1 * e0_dot,
+            reference.velocity - rise_d / length * e0 + h1_d * e0_dot,
+            reference.acceleration - rise_dd / length**2 * e0 + h1_dd / length * e0_dot)
 
     def held_state(self) -> dict[str, np.ndarray]:
         """``last_state`` fields that show INTEGRATED state under another name, as held."""
