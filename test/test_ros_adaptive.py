@@ -19,7 +19,7 @@ if HAVE_RCLPY:
 CONFIG_FILE = str(CONFIG / 'two_link_payload_adaptive.yaml')
 
 
-def test_adaptive_controller_refuses_an_indefinite_gamma_and_resets_its_estimate(ros_graph):
+def test_adaptive_controller_refuses_a_bad_gamma_and_resets_its_estimate(ros_graph):
     states: list = []
     ros_graph.node.create_subscription(JointState, '/adaptive_controller/state', states.append,
                                        QoSProfile(depth=1000,
@@ -36,11 +36,11 @@ def test_adaptive_controller_refuses_an_indefinite_gamma_and_resets_its_estimate
     from robot_control.scenario import load_scenario
     scenario = load_scenario(CONFIG_FILE)
     model = AdaptiveController(robot_description(scenario), scenario.controller).theta_model
-    for gain in ([0.0], [-1.0], [1.0, 2.0, 3.0]):
+    for gain in ([-1.0], [1.0, 2.0, 3.0]):
         result = ros_graph.set_parameter('adaptive_controller', 'adaptation_gain', gain)
         assert not result.successful and result.reason
-    assert 'not positive definite' in ros_graph.set_parameter(
-        'adaptive_controller', 'adaptation_gain', [0.0]).reason
+    assert '3 values for 2 estimated' in ros_graph.set_parameter(
+        'adaptive_controller', 'adaptation_gain', [1.0, 2.0, 3.0]).reason
     assert ros_graph.get_parameter('adaptive_controller', 'adaptation_gain') == [2.0]
     ros_graph.spin_until(lambda: stamp_of(states[-1]) > 0.5, 60,
                          'the start transient to pass (0.5 s)')

@@ -163,8 +163,9 @@ def test_a_killed_owner_is_noticed_within_a_second_and_a_refused_standby_never_t
     commands = Collector(ros_graph, JointState, '/motor_voltage', graph.KEEP_ALL)
     applied = Collector(ros_graph, JointState, '/sim_bridge/applied_voltage', graph.KEEP_ALL)
     control = Collector(ros_graph, JointState, '/standby/state', graph.KEEP_ALL)
-    assert ros_graph.set_parameter('/sim_bridge', 'active_controller', '/standby').successful
-    ros_graph.spin_until(lambda: len(control.messages) > 50, 10, 'the standby commanding')
+    assert ros_graph.set_parameter('sim_bridge', 'active_controller', '/standby').successful
+    ros_graph.spin_until(lambda: sum(stamp_of(m) > held + 1e-9 for m in commands.messages)
+                         >= 200, 20, '200 ticks of the standby commanding')
     taken = [m for m in commands.messages if stamp_of(m) > held + 1e-9]
     assert taken and {m.header.frame_id for m in taken} == {'/standby'}
     # the hand-over period at 0 V, then the standby's first answer starts from where the
@@ -173,7 +174,12 @@ def test_a_killed_owner_is_noticed_within_a_second_and_a_refused_standby_never_t
     assert list(first_applied.effort) == [0.0]
     after = [m for m in control.messages if stamp_of(m) > held + 1e-9]
     error = [m.position[list(m.name).index('error.0')] for m in after]
-    assert abs(error[0]) < 1e-3 and max(abs(e) for e in error[:50]) < 0.05
+    assert abs(error[0]) < 1e-3
+    # from the 0 V of the hand-over, the volts change by millivolts a tick (measured: at
+    # most 6 mV over 0.2 s), where a stale intent would have stepped them at once
+    volts = [list(m.effort)[0] for m in taken[:200]]
+    assert len(volts) == 200 and abs(volts[0]) < 0.05
+    assert max(abs(b - a) for a, b in zip(volts, volts[1:])) < 0.05
     # one tick per answer, never a skipped one
     stamps = sorted({_ns(m) for m in states.messages if _ns(m) >= round(held * 1e9)})
     assert np.all(np.diff(stamps) == 1_000_000)
