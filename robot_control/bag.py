@@ -15,12 +15,14 @@ import os
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Generator, Iterator, cast
+from typing import Any, Callable, Generator, Iterator, cast
 
 from robot_control.errors import BagError
+from robot_control.outputs import OutputFile
 from robot_control.params import ParamSpec, table
 
 DEFAULT_CHUNK_SIZE = 16 * 1024
+MCAP_MAGIC = b'\x89MCAP0\r\n'  # how every MCAP file starts (and ends)
 ROS_DISTRO = 'jazzy'  # the distro the schemas come from (its type store)
 ROSBAG2_METADATA = 'rosbag2'  # the Metadata record rosbag2 reads the bag's metadata from
 
@@ -124,11 +126,15 @@ class _ChunkFlushedFile:
     in a BufferedWriter by the mcap writer): every record the writer emits -- a whole
     chunk at a time once it is full -- goes to the operating system at once, so ``kill -9``
     loses only the chunk being filled. The summary is written once, at close; a file without
-    it is still read record by record (``read_bag``) and ``recover_bag`` completes it."""
+    it is still read record by record (``read_bag``) and ``recover_bag`` completes it.
+    ``atomic``: written as ``NAME.partial-PID`` (what a kill -9 leaves) and put in place
+    under ``path`` only once complete (``outputs.OutputFile``)."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, atomic: bool = True) -> None:
         self.closed = False
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self.output = OutputFile(path) if atomic else None
+        self._fd = os.open(path if self.output is None else self.output.temporary,
+                           os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._position = 0
 
     def write(self, data: Any) -> int:
@@ -145,19 +151,38 @@ class _ChunkFlushedFile:
     def flush(self) -> None:
         """Nothing is held back."""
 
-    def close(self) -> None:
+    def close(self, complete: bool = True) -> None:
+        """Close the file (idempotent); an atomic one is put in place when ``complete``,
+        else removed."""
         if not self.closed:
-            os.close(self._fd)
             self.closed = True
+            os.close(self._fd)
+            if self.output is not None and complete:
+                self.output.commit()
+            elif self.output is not None:
+                self.output.discard()
+
+    def close_after(self, finish: Callable[[], None]) -> None:
+        """Call ``finish`` (which writes the bag's end), then close: complete only if it
+        returned."""
+        complete = False
+        try:
+            finish()
+            complete = True
+        finally:
+            self.close(complete)
 
 
 class _FlushedWriter:
-    """What both writers share: the chunk-flushed file, the sequence, closing."""
+    """What both writers share: the chunk-flushed file, the sequence, closing. ``atomic``:
+    the bag appears under ``path`` only once closed (``_ChunkFlushedFile``); otherwise it
+    streams to ``path`` itself, as ``ros2 bag record`` does -- what the recorder node wants: a
+    kill -9 leaves the readable part there."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, atomic: bool) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = _ChunkFlushedFile(self.path)
+        self._file = _ChunkFlushedFile(self.path, atomic)
         self._sequence = 0
         self.closed = False
         self._topics_written = _TopicCounts()
@@ -176,11 +201,11 @@ class _FlushedWriter:
         the file (idempotent)."""
         if not self.closed:
             self.closed = True
-            try:
-                self._mcap.add_metadata(ROSBAG2_METADATA, self._topics_written.metadata())
-                self._mcap.finish()
-            finally:
-                self._file.close()
+            self._file.close_after(self._finish)
+
+    def _finish(self) -> None:
+        self._mcap.add_metadata(ROSBAG2_METADATA, self._topics_written.metadata())
+        self._mcap.finish()
 
     def __enter__(self) -> '_FlushedWriter':
         return self
@@ -190,11 +215,13 @@ class _FlushedWriter:
 
 
 class BagWriter(_FlushedWriter):
-    """Write ROS 2 messages given as dicts (see ``robot_control.messages``)."""
+    """Write ROS 2 messages given as dicts (see ``robot_control.messages``); the bag appears
+    under ``path`` once closed (``atomic``, see ``_FlushedWriter``)."""
 
-    def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+    def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 atomic: bool = True) -> None:
         from mcap_ros2.writer import Writer
-        super().__init__(path)
+        super().__init__(path, atomic)
         self._writer = Writer(cast(Any, self._file), chunk_size=chunk_size)
         self._started(self._writer._writer)
         self._schemas: dict[str, Any] = {}
@@ -216,11 +243,14 @@ class BagWriter(_FlushedWriter):
 
 
 class RawBagWriter(_FlushedWriter):
-    """Write messages that are already CDR-serialized (from rclpy raw subscriptions)."""
+    """Write messages that are already CDR-serialized (from rclpy raw subscriptions); by
+    default streamed to ``path`` as they come, as the recorder node wants (``_FlushedWriter``).
+    """
 
-    def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+    def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 atomic: bool = False) -> None:
         from mcap.writer import CompressionType, Writer
-        super().__init__(path)
+        super().__init__(path, atomic)
         self._writer = Writer(cast(Any, self._file), chunk_size=chunk_size,
                               compression=CompressionType.ZSTD)
         self._writer.start(profile='ros2', library='robot_control')

@@ -28,9 +28,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from robot_control.bag import (ROSBAG2_METADATA, _ChunkFlushedFile, message_definition,
-                                rosbag2_metadata)
+from robot_control.bag import (MCAP_MAGIC, ROSBAG2_METADATA, _ChunkFlushedFile,
+                                message_definition, rosbag2_metadata)
 from robot_control.messages import nanoseconds_array
+from robot_control.outputs import partial_name
 
 # what a crash can lose at most: one chunk, of this much sim time or this many bytes (mcap's
 # own default chunk size: a quarter second of ticks is less on every robot here, arm7's
@@ -117,12 +118,14 @@ class TickBagWriter:
     """An MCAP bag (ROS 2 profile) written a chunk of ticks at a time, each tick one message
     on every topic, all stamped and logged at the tick's time; a chunk holds
     ``CHUNK_SECONDS`` of ticks at ``period`` (at most ``CHUNK_BYTES``). It writes in this
-    process; ``TickBagProcess`` runs one in a writer process."""
+    process; ``TickBagProcess`` runs one in a writer process. The bag is written as
+    ``NAME.partial-PID`` and renamed onto ``path`` once closed (``discard`` removes it
+    instead); a crash of the process leaves the partial file, which ``bag.recover_bag``
+    completes."""
 
     def __init__(self, path: str | Path, topics: Sequence[TickTopic], period: float) -> None:
         from mcap.data_stream import RecordBuilder
-        from mcap.records import Channel, Header, Schema
-        from mcap.well_known import SchemaEncoding
+        from mcap.records import Channel, Schema
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.topics = list(topics)
@@ -136,7 +139,20 @@ class TickBagWriter:
         self._start_ns: int | None = None
         self._end_ns = 0
         self._sequence = 0
-        self._file.write(b'\x89MCAP0\r\n')
+        try:
+            self._start()
+        except BaseException:  # (a full disk already): no partial file left
+            self.discard()
+            raise
+        self._layout()
+        self.chunk_ticks = max(1, min(int(round(CHUNK_SECONDS / period)),
+                                      CHUNK_BYTES // self.tick_size))
+
+    def _start(self) -> None:
+        """The magic, the header, every schema and channel."""
+        from mcap.records import Channel, Header, Schema
+        from mcap.well_known import SchemaEncoding
+        self._file.write(MCAP_MAGIC)
         Header(profile='ros2', library='robot_control').write(self._records)
         for item in self.topics:
             msgtype = item.message.msgtype
@@ -152,9 +168,6 @@ class TickBagWriter:
             self._channels.append(channel)
             channel.write(self._records)
         self._file.write(self._records.end())
-        self._layout()
-        self.chunk_ticks = max(1, min(int(round(CHUNK_SECONDS / period)),
-                                      CHUNK_BYTES // self.tick_size))
 
     def _layout(self) -> None:
         """One tick as bytes: the template of each Message record in publishing order, and
@@ -254,14 +267,17 @@ class TickBagWriter:
         self._end_ns = int(times_ns[-1])
 
     def close(self) -> None:
-        """Write the summary and the footer as ``mcap``'s Writer does, and close (idempotent)."""
+        """Write the summary and the footer as ``mcap``'s Writer does, close, and put the bag
+        in place (idempotent); if that fails, the partial file is removed."""
         if self.closed:
             return
         self.closed = True
-        try:
-            self._finish()
-        finally:
-            self._file.close()
+        self._file.close_after(self._finish)
+
+    def discard(self) -> None:
+        """Close and remove what was written (a recording that failed; idempotent)."""
+        self.closed = True
+        self._file.close(complete=False)
 
     def _finish(self) -> None:
         from mcap.data_stream import RecordBuilder
@@ -306,7 +322,7 @@ class TickBagWriter:
         Footer(summary_start=summary_start, summary_offset_start=offsets_start,
                summary_crc=crc).write(self._records)
         self._file.write(self._records.end())
-        self._file.write(b'\x89MCAP0\r\n')
+        self._file.write(MCAP_MAGIC)
 
 
 class TickBagProcess:
@@ -425,6 +441,7 @@ class _WriterProcess:
         import pickle
         self._error: OSError | None = None
         self._reported = False
+        self._path = Path(arguments[0])
         self.child, self.ring = _take_spare_process()
         assert self.child.stdin is not None and self.child.stdout is not None
         self._pipe = self.child.stdin.fileno()
@@ -464,8 +481,15 @@ class _WriterProcess:
 
     def _alive(self) -> None:
         if self.child.poll() is not None:
-            raise OSError(f'the bag writer process ended with exit code '
-                          f'{self.child.returncode}')
+            raise self._died(self.child.returncode)
+
+    def _died(self, code: int) -> OSError:
+        """The error of a writer process that ended with ``code`` before the bag did, naming
+        the partial file it left, if any."""
+        partial = partial_name(Path(os.path.realpath(self._path)), self.child.pid)
+        left = f'; what it wrote is in {partial} (robot-control bag recover completes it)' \
+            if partial.exists() else ''
+        return OSError(f'the bag writer process ended with exit code {code}{left}')
 
     def send_rows(self, times: Sequence[float], rows: bytes) -> None:
         """One chunk's ticks to the writer: their times [s] and their values' bytes."""
@@ -493,7 +517,7 @@ class _WriterProcess:
         finally:
             self.child.stdout.close()
         if code != 0 and not self._reported:
-            raise OSError(f'the bag writer process ended with exit code {code}')
+            raise self._died(code)
 
 
 _spare: tuple[Any, _Ring] | None = None  # a writer process started ahead of its bag
@@ -622,11 +646,12 @@ def serve(ring_fd: int) -> None:
         seen = int(ring.words[0])
     os.read(0, 1)  # 'F' (end the bag) or '' (the other process died): either way, end it
     drain(int(ring.words[0]))  # (after a system call: every byte written is visible)
-    try:
-        if writer is not None:
+    if writer is not None and error is not None:
+        writer.discard()  # a recording that failed leaves no bag (nor a partial one)
+    elif writer is not None:
+        try:
             writer.close()
-    except OSError as problem:
-        if error is None:
+        except OSError as problem:  # (the partial file is removed)
             failed(problem)
     if error is None:
         answer(_WriterProcess._DONE)

@@ -95,18 +95,16 @@ def _run(args: argparse.Namespace) -> int:
     if log.measurement_faults:
         print(f'non-finite measurements: {log.measurement_faults} (the controller held its '
               'output, then zero volts)')
-    if log.recording_error:
-        print(f'robot-control: warning: {log.recording_error}; the bag up to then is readable '
-              f'(robot-control bag recover {args.record} FIXED.mcap completes it)',
-              file=sys.stderr)
-    if args.record:
+    if args.record and not log.recording_error:
         print(f'bag:  {Path(args.record).resolve()}')
     if args.plot:
         print(f'plot: {plot_run(log, args.plot, Path(args.config).stem).resolve()}')
     if log.fault:
         print(f'robot-control: fault: {log.fault}', file=sys.stderr)
-        return 1
-    return 0
+    if log.recording_error:  # (the run went on; the writer removed the unfinished bag)
+        print(f'robot-control: error: --record {args.record}: {log.recording_error}; no bag '
+              'written', file=sys.stderr)
+    return 1 if log.fault or log.recording_error else 0
 
 
 def _robots(args: argparse.Namespace) -> int:
@@ -227,7 +225,8 @@ def parser() -> argparse.ArgumentParser:
     run_p = sub.add_parser('run', help='run a scenario (plant + controller) in lockstep')
     run_p.add_argument('config', help='ROS 2 parameter file (config/*.yaml)')
     run_p.add_argument('--duration', type=float, default=2.0, help='sim seconds (default 2)')
-    run_p.add_argument('--record', help='write an MCAP bag here')
+    run_p.add_argument('--record', help='write an MCAP bag here (as OUT.partial-PID until it '
+                       'is complete: a crash leaves that file, bag recover completes it)')
     run_p.add_argument('--plot', help='write a PNG plot here')
     run_p.set_defaults(func=_run)
     robots_p = sub.add_parser('robots', help='list the robots')

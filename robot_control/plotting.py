@@ -20,6 +20,7 @@ from robot_control import messages as msgs
 from robot_control.bag import BagContents, CorruptChunk
 from robot_control.errors import BagError, ConfigError
 from robot_control.metrics import StepMetrics, closed_loop_step, find_step, step_metrics
+from robot_control.outputs import written
 from robot_control.runner import RunLog
 from robot_control.scenario import Scenario
 
@@ -69,12 +70,21 @@ def plot_run(log: RunLog, path: str | Path, title: str = '') -> Path:
 
 def save_figure(figure: Any, path: str | Path) -> Path:
     """Lay out, write (making the folder) and close a matplotlib figure; its path."""
-    import matplotlib.pyplot as plt
     figure.tight_layout()
+    return write_figure(figure, path)
+
+
+def write_figure(figure: Any, path: str | Path) -> Path:
+    """Write a matplotlib figure to ``path`` -- in the format its suffix names, under a
+    temporary name renamed once complete (``outputs.written``: a full disk leaves no partial
+    image) -- and close it; its path."""
+    import matplotlib.pyplot as plt
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=90)
-    plt.close(figure)
+    try:
+        with written(out) as temporary:
+            figure.savefig(temporary, dpi=90, format=out.suffix.lstrip('.').lower() or 'png')
+    finally:
+        plt.close(figure)
     return out
 
 
@@ -667,9 +677,7 @@ def _draw(result: BagPlot, joint: str | None, plt: Any) -> None:
     axes[-1].set_xlabel('sim time (header stamp) [s]')
     axes[0].set_title(result.bag.name + (f' (dotted: predicted from {result.scenario})'
                                          if result.predictions else ''), fontsize='medium')
-    result.output.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(result.output, dpi=90)
-    plt.close(figure)
+    write_figure(figure, result.output)
 
 
 def _draw_joints(axis: Any, result: BagPlot) -> None:

@@ -43,7 +43,7 @@ class RunLog:
     ticks: int = 0  # ticks run (every one, also those the log leaves out)
     measurement_faults: int = 0  # ticks the controller got a non-finite measurement
     fault: str = ''  # why the run stopped early (the simulation diverged), '' otherwise
-    recording_error: str = ''  # why the bag stopped early (it stays readable up to there)
+    recording_error: str = ''  # why the recording failed (then no bag is left)
     final_state: dict[str, np.ndarray] = field(default_factory=dict)  # the last ~/state
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -81,9 +81,8 @@ class BagRecorder:
         self._last: tuple[Any, ...] = ()  # the last tick's arrays
         self._row_bytes = 0
         self._chunk_ticks = 0
-        # the file exists (and is checked writable) from the start, as a run's output
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).touch()
+        # (no file under ``path`` until the bag is complete: the writer process writes it as
+        # NAME.partial-PID and renames it at the end; a failed recording leaves neither)
 
     def _messages(self, measurement: Measurement, reference: Any, command: np.ndarray,
                   state: Mapping[str, np.ndarray]) -> list[tuple[str, str, dict[str, Any]]]:

@@ -22,6 +22,18 @@ if HAVE_RCLPY:  # any rclpy this test process starts stays on loopback (see ros_
     os.environ.update(ROS_ENV)
 
 
+def cli_error(capsys, argv, code: int = 2) -> str:
+    """Run ``robot-control argv``: it must exit ``code`` with exactly one line on stderr,
+    ``robot-control: error: ...``, and no traceback; the line."""
+    from robot_control.cli import main
+    assert main(argv) == code
+    captured = capsys.readouterr()
+    assert 'Traceback' not in captured.err
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('robot-control: error: '), captured.err
+    return lines[0]
+
+
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line('markers', 'ros: needs rclpy and a ROS 2 Jazzy environment')
     config.addinivalue_line('markers', 'rosbag2: needs `ros2 bag` (rosbag2) as well')

@@ -2,22 +2,12 @@
 
 import pytest
 
-from robot_control.cli import main
 from robot_control.errors import ConfigError
 from robot_control.scenario import load_scenario
 
-from conftest import CONFIG
+from conftest import CONFIG, cli_error as _error
 
 STEP = str(CONFIG / 'single_link_step.yaml')
-
-
-def _error(capsys, argv) -> str:
-    assert main(argv) == 2
-    captured = capsys.readouterr()
-    assert 'Traceback' not in captured.err
-    lines = captured.err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith('robot-control: error: '), captured.err
-    return lines[0]
 
 
 @pytest.mark.parametrize('duration', ['0', '-1', 'nan', 'inf', '1e-9'])

@@ -72,25 +72,31 @@ def test_a_corrupt_chunk_is_reported_with_the_time_it_covered(tmp_path, capsys):
     assert f'corrupt chunk, its messages dropped: t={chunk.message_start_time * 1e-9:.6f}' in out
 
 
+def _partial(bag):
+    """The file a bag is written as until it is complete (NAME.partial-PID), if any."""
+    return next(iter(bag.parent.glob(f'{bag.name}.partial-*')), None)
+
+
 def _killed_recording(bag, group: bool) -> bytes:
-    """A 600 s recorded run, killed with SIGKILL once its bag holds a few chunks: the run's
-    process alone, or (``group``) with its bag writer process. Returns what they wrote to
-    stderr (the run's and the writer's: once the writer too has ended)."""
+    """A 600 s recorded run, killed with SIGKILL once its bag -- written as NAME.partial-PID
+    until complete -- holds a few chunks: the run's process alone, or (``group``) with its bag
+    writer process. Returns what they wrote to stderr (the run's and the writer's: once the
+    writer too has ended)."""
     process = subprocess.Popen([sys.executable, '-m', 'robot_control.cli', 'run', str(STEP),
                                 '--duration', '600', '--record', str(bag)], cwd=REPO,
                                start_new_session=True, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and (not bag.exists() or
-                                              bag.stat().st_size < 200_000):
+        while time.monotonic() < deadline and (_partial(bag) is None or
+                                              _partial(bag).stat().st_size < 200_000):
             time.sleep(0.1)
+        assert not bag.exists()  # (nothing under the bag's name before it is complete)
     finally:
         if group:
             os.killpg(process.pid, signal.SIGKILL)
         else:
             process.send_signal(signal.SIGKILL)
         process.wait(10)
-    assert bag.stat().st_size >= 200_000
     assert process.stderr is not None
     with process.stderr:
         return process.stderr.read()
@@ -107,6 +113,7 @@ def test_kill_9_of_a_recording_run_leaves_a_complete_bag(tmp_path):
     the ticks not yet handed to it (at most a chunk) are lost."""
     bag = tmp_path / 'long.mcap'
     errors = _killed_recording(bag, group=False)  # (read once the writer has ended)
+    assert bag.stat().st_size >= 200_000 and _partial(bag) is None  # (renamed when whole)
     assert bag.read_bytes().endswith(b'\x89MCAP0\r\n')  # the footer: it ended the bag
     assert b'Traceback' not in errors, errors.decode()  # (it had nobody left to tell)
     contents = read_bag(bag)
@@ -117,8 +124,10 @@ def test_kill_9_of_a_recording_run_leaves_a_complete_bag(tmp_path):
 
 
 def test_kill_9_of_the_run_and_its_writer_loses_at_most_the_last_chunk(tmp_path):
-    bag = tmp_path / 'long.mcap'
-    _killed_recording(bag, group=True)
+    """The bag's name is never taken by half a bag: the partial file is left beside it."""
+    _killed_recording(tmp_path / 'long.mcap', group=True)
+    bag = _partial(tmp_path / 'long.mcap')
+    assert not (tmp_path / 'long.mcap').exists() and bag.stat().st_size >= 200_000
     contents = read_bag(bag)
     assert not contents.summary and not contents.corrupt
     stamps = _stamps_without_a_gap(contents)
@@ -129,8 +138,10 @@ def test_kill_9_of_the_run_and_its_writer_loses_at_most_the_last_chunk(tmp_path)
     assert report.ok and report.ticks >= len(stamps) - 1, report.lines()
 
 
-def test_a_full_disk_stops_the_recording_not_the_run(tmp_path):
-    """The file-size limit stands in for a full disk (EFBIG instead of ENOSPC, same path)."""
+def test_a_full_disk_stops_the_recording_not_the_run_and_leaves_no_bag(tmp_path):
+    """The file-size limit stands in for a full disk (EFBIG instead of ENOSPC, same path). The
+    run goes on to its end; the unfinished bag is removed (no half bag under its name, no
+    partial file), said in one line, and the exit status is 1."""
     bag = tmp_path / 'full.mcap'
     limit = ('import resource, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); '
              'resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000)); '
@@ -138,11 +149,11 @@ def test_a_full_disk_stops_the_recording_not_the_run(tmp_path):
              f'sys.exit(main(["run", "{STEP}", "--duration", "3", "--record", "{bag}"]))')
     result = subprocess.run([sys.executable, '-c', limit], cwd=REPO, capture_output=True,
                             text=True, timeout=120)
-    assert result.returncode == 0, result.stderr
+    assert result.returncode == 1, result.stderr
     assert 'ran joint_pid_controller' in result.stdout and '(3000 ticks)' in result.stdout
-    warnings = [line for line in result.stderr.splitlines() if 'recording stopped' in line]
-    assert len(warnings) == 1, result.stderr  # said once
-    contents = read_bag(bag)
-    assert not contents.corrupt and contents.topic(msgs.TOPIC_JOINT_STATES)
-    recover_bag(bag, tmp_path / 'recovered.mcap')
-    assert replay(tmp_path / 'recovered.mcap', STEP, tolerance=1e-12).ok
+    assert 'bag:' not in result.stdout
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f'robot-control: error: --record {bag}: '
+                                                   'recording stopped at t='), result.stderr
+    assert lines[0].endswith('File too large; no bag written')
+    assert list(tmp_path.iterdir()) == []
