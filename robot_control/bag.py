@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Callable, Generator, Iterator, cast
 
 from robot_control.errors import BagError
-from robot_control.outputs import OutputFile
+from robot_control.outputs import OutputFile, same_file, written
 from robot_control.params import ParamSpec, table
 
 DEFAULT_CHUNK_SIZE = 16 * 1024
@@ -314,17 +314,44 @@ class CorruptChunk:
 @dataclass
 class BagContents:
     """Every complete message of a bag, by topic, in file order; ``truncated`` if cut short,
-    ``summary`` if it ends in a summary and footer (closed cleanly), ``corrupt`` chunks."""
+    ``summary`` if it ends in a summary and footer (closed cleanly), ``corrupt`` chunks;
+    ``undecoded``: topic -> (messages, why) of the messages left out because they could not be
+    decoded (another encoding than CDR with a ros2msg schema, or CDR that does not parse)."""
 
     messages: dict[str, list[BagMessage]]
     truncated: bool
     problem: str = ''
     corrupt: list[CorruptChunk] = field(default_factory=list)
     summary: bool = True
+    undecoded: dict[str, tuple[int, str]] = field(default_factory=dict)
 
     def topic(self, name: str) -> list[BagMessage]:
         """Messages on ``name`` ([] when absent)."""
         return self.messages.get(name, [])
+
+    def left_out(self, topic: str, why: str) -> None:
+        """One message of ``topic`` not decoded, for ``why`` (the first reason is kept)."""
+        count, first = self.undecoded.get(topic, (0, why))
+        self.undecoded[topic] = (count + 1, first)
+
+    def undecoded_lines(self) -> list[str]:
+        """'/topic: 3 messages not decoded (why)' per topic left out."""
+        return [f'{topic}: {count} message{"s" if count != 1 else ""} not decoded ({why})'
+                for topic, (count, why) in self.undecoded.items()]
+
+
+def check_mcap(path: Path) -> None:
+    """Raise BagError unless ``path`` starts as an MCAP file does (its magic bytes)."""
+    try:
+        with open(path, 'rb') as stream:
+            start = stream.read(len(MCAP_MAGIC))
+    except OSError as error:
+        raise BagError(f'{path}: cannot read: {error.strerror or error}') from None
+    if not start:
+        raise BagError(f'{path}: empty (0 bytes): not an MCAP bag')
+    if start != MCAP_MAGIC:
+        raise BagError(f'{path}: not an MCAP file (it does not start with the MCAP magic '
+                       'bytes)')
 
 
 def bag_files(path: str | Path) -> list[Path]:
@@ -423,15 +450,17 @@ def _file_messages(path: Path, contents: BagContents
     from mcap.records import Channel, Footer, Message, Schema
     from mcap_ros2.decoder import DecoderFactory
 
+    check_mcap(path)
     factory = DecoderFactory()
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
-    decoders: dict[int, Any] = {}
+    decoders: dict[int, Any] = {}  # channel id -> decoder, or the reason there is none
     footer = False
     for record, problem in _records(path):
         if record is None:
             if not channels:
-                raise BagError(f'{path}: not a readable MCAP file ({problem})')
+                raise BagError(f'{path}: not a readable MCAP file: it ends before its first '
+                               f'channel ({problem})')
             contents.summary = False
             return problem or 'truncated'
         if problem:  # a corrupt chunk
@@ -442,40 +471,86 @@ def _file_messages(path: Path, contents: BagContents
         elif isinstance(record, Channel):
             channels[record.id] = record
         elif isinstance(record, Message):
-            channel = channels[record.channel_id]
-            schema = schemas[channel.schema_id]
+            channel = channels.get(record.channel_id)
+            if channel is None:
+                contents.left_out(f'<channel {record.channel_id}>', 'no such channel')
+                continue
             if channel.id not in decoders:
-                decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
-            yield BagMessage(channel.topic, schema.name, record.log_time,
-                             decoders[channel.id](record.data), bytes(record.data))
+                decoders[channel.id] = _decoder(factory, channel, schemas)
+            decoder = decoders[channel.id]
+            if isinstance(decoder, str):
+                contents.left_out(channel.topic, decoder)
+                continue
+            try:
+                message = decoder(record.data)
+            except Exception as error:  # foreign bytes: any error of the CDR parser
+                contents.left_out(channel.topic, f'the CDR does not parse: '
+                                  f'{type(error).__name__}: {error}')
+                continue
+            yield BagMessage(channel.topic, schemas[channel.schema_id].name, record.log_time,
+                             message, bytes(record.data))
         elif isinstance(record, Footer):
             footer = True
     contents.summary = contents.summary and footer
     return ''
 
 
-def recover_bag(source: str | Path, target: str | Path) -> tuple[int, BagContents]:
+def _decoder(factory: Any, channel: Any, schemas: dict[int, Any]) -> Any:
+    """The decoder of ``channel``'s messages, or why there is none (a string)."""
+    schema = schemas.get(channel.schema_id)
+    if schema is None:
+        return f'{channel.message_encoding or "no"} encoding without a schema'
+    if channel.message_encoding != 'cdr' or schema.encoding != 'ros2msg':
+        return (f'{channel.message_encoding} encoding, {schema.encoding} schema: only CDR '
+                'with a ros2msg schema is read')
+    try:
+        return factory.decoder_for(channel.message_encoding, schema)
+    except Exception as error:  # a schema text the ros2msg parser refuses
+        return f'its schema {schema.name} does not parse: {type(error).__name__}: {error}'
+
+
+def recover_bag(source: str | Path, target: str | Path, replace: bool = False
+                ) -> tuple[int, BagContents]:
     """Write a complete bag (chunks, summary, footer) from every readable message of
-    ``source`` -- a bag left by a crash, truncated, or with corrupt chunks. Returns the number
-    of messages written and what was read."""
+    ``source`` -- a bag left by a crash (a ``.partial-PID`` file among them), truncated, or with
+    corrupt chunks. Returns the number of messages written and what was read.
+
+    Nothing of the user's is lost: ``target`` is refused when it exists (unless ``replace``),
+    when it is one of the source's files (by identity: a hard or symbolic link too) or lies in
+    the source's bag directory, and every source file must be MCAP; the recovered bag is
+    written under a temporary name and put in place only once complete (``outputs``)."""
+    source, target = Path(source), Path(target)
+    files = bag_files(source)
+    for file in files:
+        if same_file(file, target):
+            raise BagError(f'{target}: is the bag to recover; write the recovered bag '
+                           'elsewhere')
+    if source.is_dir() and same_file(target.parent, source):
+        raise BagError(f'{target}: is inside the bag directory {source} (it would become '
+                       'part of the bag); write the recovered bag elsewhere')
+    for file in files:
+        check_mcap(file)
+    if os.path.lexists(target) and not replace:
+        raise BagError(f'{target}: exists; give another name (or --force to replace it)')
+    with written(target) as temporary:
+        return _recover(files, temporary)
+
+
+def _recover(files: list[Path], target: Path) -> tuple[int, BagContents]:
     from mcap.records import Channel, Message, Schema
     from mcap.writer import CompressionType, Writer
 
-    source, target = Path(source), Path(target)
-    if target.resolve() == source.resolve():
-        raise BagError(f'{target}: is the bag to recover; write the recovered bag elsewhere')
     contents = BagContents({}, False)
-    schema_ids: dict[int, int] = {}
+    schema_ids: dict[int, int] = {0: 0}  # (0: a channel without a schema)
     channel_ids: dict[int, int] = {}
-    schema_names: dict[int, str] = {}  # (the source's ids)
+    schema_names: dict[int, str] = {0: ''}  # (the source's ids)
     topics: dict[int, str] = {}  # source channel id -> topic
     written_topics = _TopicCounts()
     written = 0
-    target.parent.mkdir(parents=True, exist_ok=True)
     with open(target, 'wb') as output:
         writer = Writer(output, chunk_size=DEFAULT_CHUNK_SIZE, compression=CompressionType.ZSTD)
         writer.start(profile='ros2', library='robot_control recover')
-        for file in bag_files(source):
+        for file in files:
             for record, problem in _records(file):
                 if record is None:
                     contents.truncated, contents.problem = True, problem
@@ -488,13 +563,14 @@ def recover_bag(source: str | Path, target: str | Path) -> tuple[int, BagContent
                                                                    record.encoding,
                                                                    record.data)
                     schema_names[record.id] = record.name
-                elif isinstance(record, Channel) and record.id not in channel_ids:
+                elif isinstance(record, Channel) and record.id not in channel_ids \
+                        and record.schema_id in schema_ids:
                     channel_ids[record.id] = writer.register_channel(
                         record.topic, record.message_encoding, schema_ids[record.schema_id],
                         dict(record.metadata))
                     topics[record.id] = record.topic
                     written_topics.types[record.topic] = schema_names[record.schema_id]
-                elif isinstance(record, Message):
+                elif isinstance(record, Message) and record.channel_id in channel_ids:
                     writer.add_message(channel_ids[record.channel_id], record.log_time,
                                        record.data, record.publish_time, record.sequence)
                     written_topics.add(topics[record.channel_id], record.log_time)

@@ -10,30 +10,60 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import math
 import os
 import sys
+import tempfile
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from robot_control.errors import ConfigError, RobotControlError
+from robot_control.outputs import same_file
 
 
 PLOT_FORMATS = ('.png', '.pdf', '.svg')
 LOG_ROWS = 20_000  # what the plot and the summary keep of a long run (memory stays flat)
 
 
-def _writable(path: Path, what: str) -> None:
-    """Refuse an output path that is a directory or cannot be written, before any work."""
+def _writable(path: Path, what: str, inputs: Mapping[Path, str] | None = None,
+              replace: bool = True) -> None:
+    """Refuse an output path, before any work, that is a directory, one of ``inputs`` (path ->
+    what it is; by identity: a hard or symbolic link to one too), an existing file when not
+    ``replace``, or a place this process cannot create a file in (tried: a probe file made
+    and removed)."""
+    label = f'{what} {path}' if what else str(path)
     if path.is_dir():
-        raise ConfigError(f'--{what} {path}: is a directory; give a file name')
-    parent = path.parent if str(path.parent) else Path('.')
-    probe = parent
+        raise ConfigError(f'{label}: is a directory; give a file name')
+    for source, description in (inputs or {}).items():
+        if same_file(path, source):
+            raise ConfigError(f'{label}: is {description}; an input is never overwritten')
+    if os.path.lexists(path) and not replace:
+        raise ConfigError(f'{label}: exists; give another name (or --force to replace it)')
+    target = Path(os.path.realpath(path))
+    if target.exists() and not target.is_file():  # a device or a pipe: written as it is
+        return
+    if target.exists() and not os.access(target, os.W_OK):
+        raise ConfigError(f'{label}: cannot write there (a read-only file)')
+    probe = target.parent
     while not probe.exists():
         probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK) or \
-            (path.exists() and not os.access(path, os.W_OK)):
-        raise ConfigError(f'--{what} {path}: cannot write there')
+    try:
+        if not probe.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR))
+        handle, name = tempfile.mkstemp(prefix=f'.{target.name}.probe-', dir=probe)
+        os.close(handle)
+        os.unlink(name)
+    except OSError as error:
+        raise ConfigError(f'{label}: cannot write there ({error.strerror or error})') from None
+
+
+def _plot_output(path: Path, what: str, inputs: Mapping[Path, str] | None = None) -> None:
+    """``_writable``, and a name ending in one of PLOT_FORMATS."""
+    if path.suffix.lower() not in PLOT_FORMATS:
+        raise ConfigError(f'{what} {path}: the name must end in one of '
+                          f'{", ".join(PLOT_FORMATS)}')
+    _writable(path, what, inputs)
 
 
 def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
@@ -44,21 +74,13 @@ def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
     if duration < period:
         raise ConfigError(f'--duration {duration:g}: shorter than one control period '
                           f'({period:g} s): nothing would run')
-    outputs = {'record': args.record, 'plot': args.plot}
-    config = Path(args.config).resolve()
-    for what, value in outputs.items():
-        if value is None:
-            continue
-        path = Path(value)
-        if path.resolve() == config:
-            raise ConfigError(f'--{what} {path}: is the parameter file; an input is never '
-                              'overwritten')
-        _writable(path, what)
-    if args.record and args.plot and Path(args.record).resolve() == Path(args.plot).resolve():
+    config = {Path(args.config): 'the parameter file'}
+    if args.record:
+        _writable(Path(args.record), '--record', config)
+    if args.plot:
+        _plot_output(Path(args.plot), '--plot', config)
+    if args.record and args.plot and same_file(args.record, args.plot):
         raise ConfigError(f'--record and --plot are the same file ({args.record})')
-    if args.plot and Path(args.plot).suffix.lower() not in PLOT_FORMATS:
-        raise ConfigError(f'--plot {args.plot}: the name must end in one of '
-                          f'{", ".join(PLOT_FORMATS)}')
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -126,25 +148,26 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
+    from robot_control.bag import bag_files
     from robot_control.plotting import plot_bag
     bag = Path(args.bag)
     output = Path(args.output) if args.output else bag.with_suffix('.png')
-    if output.suffix.lower() not in PLOT_FORMATS:
-        raise ConfigError(f'--output {output}: the name must end in one of '
-                          f'{", ".join(PLOT_FORMATS)}')
-    inputs = [bag] + ([Path(args.scenario)] if args.scenario else [])
-    if any(output.resolve() == p.resolve() for p in inputs):
-        raise ConfigError(f'--output {output}: is an input; an input is never overwritten')
-    _writable(output, 'output')
+    inputs = {file: 'a file of the bag' for file in bag_files(bag)}
+    if args.scenario:
+        inputs[Path(args.scenario)] = 'the parameter file'
+    _plot_output(output, '--output', {bag: 'the bag', **inputs})
     for line in plot_bag(bag, output, args.scenario, args.joint).lines():
         print(line)
     return 0
 
 
 def _bag_recover(args: argparse.Namespace) -> int:
-    from robot_control.bag import recover_bag
-    written, contents = recover_bag(args.bag, args.output)
-    print(f'recovered {written} messages into {Path(args.output).resolve()}')
+    from robot_control.bag import bag_files, recover_bag
+    output = Path(args.output)
+    _writable(output, '', {file: 'the bag to recover' for file in bag_files(args.bag)},
+              replace=args.force)
+    written, contents = recover_bag(args.bag, output, replace=args.force)
+    print(f'recovered {written} messages into {output.resolve()}')
     if contents.truncated:
         print(f'the source ended mid-record ({contents.problem}): that part is lost')
     for chunk in contents.corrupt:
@@ -171,7 +194,7 @@ def _plan(args: argparse.Namespace) -> int:
     from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
     scenario = load_scenario(args.config)
     if args.plot:
-        _writable(Path(args.plot), 'plot')
+        _plot_output(Path(args.plot), '--plot', {Path(args.config): 'the parameter file'})
     robot = robot_description(scenario)
     values = dict(scenario.extra.get(PLANNER_SECTION, {}))
     for name in ('planner', 'seed'):
@@ -270,23 +293,34 @@ def parser() -> argparse.ArgumentParser:
     bag_sub = bag_p.add_subparsers(dest='bag_command', required=True)
     recover_p = bag_sub.add_parser('recover', help='write a complete bag (summary, footer) from '
                                    'one a crash left, or a truncated or corrupt one')
-    recover_p.add_argument('bag', help='the damaged MCAP file (or ros2 bag directory)')
-    recover_p.add_argument('output', help='the complete MCAP to write')
+    recover_p.add_argument('bag', help='the damaged MCAP file (or ros2 bag directory; or the '
+                           'OUT.partial-PID a crashed run --record left)')
+    recover_p.add_argument('output', help='the complete MCAP to write (a new file)')
+    recover_p.add_argument('--force', action='store_true',
+                           help='replace OUTPUT if it exists (never one of the inputs)')
     recover_p.set_defaults(func=_bag_recover)
     return top
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; errors of the user's making print one line and exit 2."""
+    """Entry point. Errors of the user's making print one line and exit 2; a write that fails
+    (a full disk) one line and exit 1."""
     args = parser().parse_args(argv)
     try:
         return args.func(args)
     except RobotControlError as error:
-        print(f'robot-control: error: {error}', file=sys.stderr)
-        return 2
+        return _error(str(error), 2)
     except BrokenPipeError:  # `robot-control replay ... | head -2`: the reader left, fine
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as error:
+        where = f'{error.filename}: ' if error.filename else ''
+        return _error(f'{where}{error.strerror or error}', 1)
+
+
+def _error(text: str, code: int) -> int:
+    print(f'robot-control: error: {text}', file=sys.stderr)
+    return code
 
 
 if __name__ == '__main__':

@@ -162,7 +162,8 @@ class BagSeries:
     """What ``read_series`` took from a bag: joint positions (``/joint_states``), the
     references (``*/desired``, one per controller), the commands (``/motor_voltage``, volts),
     the wrench (``/wrench``) and the controllers' states (``*/state``); ``counts`` holds the
-    messages read per topic, ``ignored`` the topics not plotted."""
+    messages read per topic, ``ignored`` the topics not plotted, ``undecoded`` a line per topic
+    whose messages could not be decoded (``BagContents.undecoded_lines``)."""
 
     path: Path
     counts: dict[str, int]
@@ -175,6 +176,7 @@ class BagSeries:
     truncated: bool = False
     problem: str = ''
     corrupt: tuple[CorruptChunk, ...] = ()
+    undecoded: tuple[str, ...] = ()
 
     def all_series(self) -> list[Series]:
         """Every series read."""
@@ -230,7 +232,8 @@ def read_series(path: str | Path) -> BagSeries:
         states={t: s for t, s in sorted(built.items()) if t.endswith('/state')
                 and t != msgs.TOPIC_JOINT_STATES},
         ignored=tuple(sorted(ignored)), truncated=contents.truncated,
-        problem=contents.problem, corrupt=tuple(contents.corrupt))
+        problem=contents.problem, corrupt=tuple(contents.corrupt),
+        undecoded=tuple(contents.undecoded_lines()))
 
 
 @dataclass(frozen=True)
@@ -441,6 +444,7 @@ class BagPlot:
                 out.append(f'{s.topic}: ' + ', '.join(dropped))
         if series.ignored:
             out.append('not plotted: ' + ', '.join(series.ignored))
+        out += series.undecoded
         for joint in self.joints:
             out += self._joint_lines(joint)
         out += self.notes
@@ -550,11 +554,13 @@ def plot_bag(bag: str | Path, output: str | Path | None = None,
     bag = Path(bag)
     out_path = Path(output) if output is not None else bag.with_suffix('.png')
     series = read_series(bag)
+    undecoded = f' ({"; ".join(series.undecoded)})' if series.undecoded else ''
     if not series.counts:
-        raise BagError(f'{bag}: no messages to plot')
+        raise BagError(f'{bag}: no messages to plot{undecoded}')
     if series.positions is None and series.command is None and not series.states:
         raise BagError(f'{bag}: none of {msgs.TOPIC_JOINT_STATES}, {msgs.TOPIC_MOTOR_VOLTAGE}, '
-                       f'*/desired, */state; the bag holds {", ".join(sorted(series.counts))}')
+                       f'*/desired, */state; the bag holds {", ".join(sorted(series.counts))}'
+                       f'{undecoded}')
     controlled: list[str] = []
     for desired in series.desired.values():
         controlled += [n for n in desired.names if n not in controlled]

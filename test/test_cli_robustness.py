@@ -1,0 +1,151 @@
+"""No tracebacks, and clear messages (issue 26, item 3): each bad input gets exactly one line
+on stderr, ``robot-control: error: ...``, a non-zero exit (2 for bad input, 1 for a write that
+fails) and leaves no output file behind.
+
+Cases, each with the test that fails on the code before the fix (``test_`` left out):
+
+- plot (and replay) of an MCAP of another tool, or of bad CDR:
+  a_bag_of_another_tool_or_of_bad_cdr_is_one_line; a foreign topic beside ours is plotted
+  and listed: a_foreign_topic_beside_ours_is_listed_not_fatal
+- a 0-byte bag is not called readable (plot, replay, recover): an_empty_bag_is_called_empty
+- bag recover to a directory: recover_to_a_directory_is_one_line
+- plan --plot config.yaml (or a hard link to it): plan_plot_onto_the_config_is_refused
+- an unwritable output path, root's too: an_unwritable_output_is_refused_before_any_work
+"""
+
+import os
+
+import pytest
+
+from robot_control.cli import main
+
+from conftest import CONFIG, DATA, cli_error
+
+STEP = CONFIG / 'single_link_step.yaml'
+PID = CONFIG / 'pid_step.yaml'
+PLANNED = CONFIG / 'two_link_planned.yaml'
+GOLDEN = DATA / 'golden_pid_step.mcap'
+
+
+def _foreign_bags(tmp_path):
+    """An MCAP of JSON messages, one with a protobuf channel and no schema, and one whose
+    JointState CDR does not parse."""
+    import json
+
+    from mcap.writer import Writer
+
+    from robot_control.bag import message_definition
+    paths = {}
+    for name, (encoding, schema, data) in {
+            'json': ('json', ('Foo', 'jsonschema', b'{}'), json.dumps({'a': 1}).encode()),
+            'protobuf': ('protobuf', None, b'\x08\x01'),
+            'cdr': ('cdr', ('sensor_msgs/msg/JointState', 'ros2msg',
+                            message_definition('sensor_msgs/msg/JointState').encode()),
+                    b'\x00\x01\x00\x00garbage')}.items():
+        path = paths[name] = tmp_path / f'{name}.mcap'
+        with open(path, 'wb') as stream:
+            writer = Writer(stream)
+            writer.start(profile='', library='another tool')
+            schema_id = writer.register_schema(*schema) if schema else 0
+            channel = writer.register_channel('/joint_states' if name == 'cdr' else '/foo',
+                                              encoding, schema_id)
+            for k in range(3):
+                writer.add_message(channel, k, data, k)
+            writer.finish()
+    return paths
+
+
+def test_a_bag_of_another_tool_or_of_bad_cdr_is_one_line(tmp_path, capsys):
+    bags = _foreign_bags(tmp_path)
+    for name, said in (('json', '/foo: 3 messages not decoded (json encoding, jsonschema '
+                                'schema: only CDR with a ros2msg schema is read)'),
+                       ('protobuf', '/foo: 3 messages not decoded (protobuf encoding without '
+                                    'a schema)'),
+                       ('cdr', '/joint_states: 3 messages not decoded (the CDR does not '
+                               'parse: ')):
+        output = tmp_path / f'{name}.png'
+        line = cli_error(capsys, ['plot', str(bags[name]), '--output', str(output)])
+        assert line.startswith(f'robot-control: error: {bags[name]}: no messages to plot ('
+                               f'{said}'), line
+        assert not output.exists()
+        line = cli_error(capsys, ['replay', str(bags[name]), '--params', str(PID)])
+        assert 'cannot replay through joint_pid_controller' in line
+
+
+def test_a_foreign_topic_beside_ours_is_listed_not_fatal(tmp_path, capsys):
+    from mcap.writer import Writer
+    bag = tmp_path / 'mixed.mcap'
+    with open(bag, 'wb') as stream:  # the golden bag's records, and a JSON topic
+        from robot_control.bag import _records
+        from mcap.records import Channel, Message, Schema
+        writer = Writer(stream)
+        writer.start(profile='ros2', library='test')
+        ids = {}
+        for record, _ in _records(GOLDEN):
+            if isinstance(record, Schema):
+                ids['s', record.id] = writer.register_schema(record.name, record.encoding,
+                                                             record.data)
+            elif isinstance(record, Channel):
+                ids['c', record.id] = writer.register_channel(
+                    record.topic, record.message_encoding, ids['s', record.schema_id])
+            elif isinstance(record, Message):
+                writer.add_message(ids['c', record.channel_id], record.log_time, record.data,
+                                   record.publish_time)
+        other = writer.register_channel('/foo', 'json',
+                                        writer.register_schema('Foo', 'jsonschema', b'{}'))
+        writer.add_message(other, 0, b'{}', 0)
+        writer.finish()
+    assert main(['plot', str(bag), '--output', str(tmp_path / 'mixed.png')]) == 0
+    out = capsys.readouterr().out
+    assert '/foo: 1 message not decoded (json encoding' in out
+    assert (tmp_path / 'mixed.png').stat().st_size > 1000
+    assert main(['replay', str(bag), '--params', str(PID)]) == 0
+
+
+def test_an_empty_bag_is_called_empty(tmp_path, capsys):
+    empty = tmp_path / 'empty.mcap'
+    empty.write_bytes(b'')
+    said = f'robot-control: error: {empty}: empty (0 bytes): not an MCAP bag'
+    for argv in (['plot', str(empty)], ['replay', str(empty), '--params', str(PID)],
+                 ['bag', 'recover', str(empty), str(tmp_path / 'out.mcap')]):
+        line = cli_error(capsys, argv)
+        assert line == said and 'readable' not in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['empty.mcap']
+
+
+def test_recover_to_a_directory_is_one_line(tmp_path, capsys):
+    assert cli_error(capsys, ['bag', 'recover', str(GOLDEN), str(tmp_path)]) == \
+        f'robot-control: error: {tmp_path}: is a directory; give a file name'
+
+
+def test_plan_plot_onto_the_config_is_refused(tmp_path, capsys):
+    config = tmp_path / 'planned.yaml'
+    config.write_text(PLANNED.read_text())
+    assert cli_error(capsys, ['plan', str(config), '--plot', str(config)]) == \
+        (f'robot-control: error: --plot {config}: the name must end in one of .png, .pdf, '
+         '.svg')
+    link = tmp_path / 'planned.png'
+    os.link(config, link)
+    assert cli_error(capsys, ['plan', str(config), '--plot', str(link)]) == \
+        (f'robot-control: error: --plot {link}: is the parameter file; an input is never '
+         'overwritten')
+    assert config.read_text() == PLANNED.read_text()
+
+
+@pytest.mark.parametrize('argv', [
+    ['run', str(STEP), '--plot', '{out}.png'], ['run', str(STEP), '--record', '{out}.mcap'],
+    ['plot', str(GOLDEN), '--output', '{out}.png'], ['bag', 'recover', str(GOLDEN),
+                                                     '{out}.mcap'],
+    ['plan', str(PLANNED), '--plot', '{out}.png']])
+def test_an_unwritable_output_is_refused_before_any_work(tmp_path, capsys, argv):
+    """/proc takes no new file, root's included (os.access says yes to root: tried instead);
+    nor does a path under a file."""
+    file = tmp_path / 'a-file'
+    file.write_text('')
+    for out, why in (('/proc/robot-control-test/x', 'No such file or directory'),
+                     (f'{file}/x', 'Not a directory')):
+        line = cli_error(capsys, [a.format(out=out) for a in argv])
+        assert line.endswith(f'{out}{argv[-1][5:]}: cannot write there ({why})'), line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['a-file']
+
+
