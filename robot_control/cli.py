@@ -15,15 +15,21 @@ import math
 import os
 import sys
 import tempfile
+import warnings
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from robot_control.errors import ConfigError, RobotControlError
 from robot_control.outputs import same_file
 
+if TYPE_CHECKING:
+    from robot_control.scenario import Scenario
+
 
 PLOT_FORMATS = ('.png', '.pdf', '.svg')
 LOG_ROWS = 20_000  # what the plot and the summary keep of a long run (memory stays flat)
+DESIGN_ZETA = 0.7  # analyze --omega-n without --zeta
+LONGEST_RUN = 2**31 - 1  # s: the last sim time a ROS stamp holds (builtin_interfaces/Time.sec)
 
 
 def _writable(path: Path, what: str, inputs: Mapping[Path, str] | None = None,
@@ -66,6 +72,26 @@ def _plot_output(path: Path, what: str, inputs: Mapping[Path, str] | None = None
     _writable(path, what, inputs)
 
 
+def _scenario(path: str) -> Scenario:
+    """The scenario of parameter file ``path``, refused in one line where its controller cannot
+    run on its robot (checks the controllers' own models would make with a traceback)."""
+    from robot_control.controllers import CONTROLLERS, StateFeedbackController
+    from robot_control.controllers.multivariable import ModelBasedController
+    from robot_control.replay import robot_description
+    from robot_control.scenario import load_scenario
+    scenario = load_scenario(path)
+    robot = robot_description(scenario)
+    law, name = CONTROLLERS[scenario.controller_name], scenario.controller_name
+    flexible = robot.spring_stiffness > 0
+    if issubclass(law, StateFeedbackController) and not (flexible and robot.n_joints == 1):
+        raise ConfigError(f'{path}: {name}: robot {robot.name!r} has no flexible joint (the '
+                          'state feedback of notes section 4 is designed for flexible_joint)')
+    if issubclass(law, ModelBasedController) and flexible:
+        raise ConfigError(f'{path}: {name}: robot {robot.name!r} is not rigid (eq 55 needs '
+                          'q = the link joints)')
+    return scenario
+
+
 def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
     """Every bad argument of ``run`` refused in one line before the simulation starts."""
     duration = args.duration
@@ -74,6 +100,9 @@ def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
     if duration < period:
         raise ConfigError(f'--duration {duration:g}: shorter than one control period '
                           f'({period:g} s): nothing would run')
+    if duration > LONGEST_RUN:
+        raise ConfigError(f'--duration {duration:g}: beyond the last sim time a ROS stamp holds '
+                          f'({LONGEST_RUN} s)')
     config = {Path(args.config): 'the parameter file'}
     if args.record:
         _writable(Path(args.record), '--record', config)
@@ -83,22 +112,41 @@ def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
         raise ConfigError(f'--record and --plot are the same file ({args.record})')
 
 
+def _file_identity(path: str) -> tuple[int, int, int] | None:
+    """(device, inode, mtime) of ``path``, None where there is none: a new file differs."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return None
+    return stat.st_dev, stat.st_ino, stat.st_mtime_ns
+
+
 def _run(args: argparse.Namespace) -> int:
     from robot_control.plotting import final_error, plot_run
     from robot_control.replay import sim_parameters
     from robot_control.runner import run
-    from robot_control.scenario import load_scenario
     if args.record:  # the bag's writer process starts while this one loads the scenario
         from robot_control.bag_blocks import start_writer_process
         start_writer_process()
-    scenario = load_scenario(args.config)
+    scenario = _scenario(args.config)
     sim = sim_parameters(scenario)
     if sim['mode'] != 'lockstep':
         raise ConfigError(f'{args.config}: sim_bridge mode={sim["mode"]!r}: the embedded runner '
                           'runs lockstep only (realtime pacing needs the ROS graph: ros2 launch '
                           'robot_control sim.launch.py mode:=realtime)')
     _check_run_outputs(args, sim['control_period'])
-    log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS)
+    before = _file_identity(args.record) if args.record else None
+    try:
+        log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS)
+    except KeyboardInterrupt:  # (the runner has closed the bag: complete up to here)
+        bag = ''
+        if args.record and _file_identity(args.record) not in (None, before):
+            from robot_control.bag import bag_topics
+            from robot_control.messages import TOPIC_JOINT_STATES
+            ticks = bag_topics(args.record).get(TOPIC_JOINT_STATES, 0)
+            bag = f'; the bag {Path(args.record).resolve()} is complete ({ticks} ticks)'
+        print(f'robot-control: interrupted{bag}', file=sys.stderr)
+        return 130
     ticks = int(round(args.duration / sim['control_period']))
     ran = f' (stopped after {log.ticks} of {ticks} ticks)' if log.ticks < ticks else ''
     print(f'ran {scenario.controller_name} on {scenario.sim.get("robot", "single_link")} for '
@@ -141,7 +189,7 @@ def _robots(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from robot_control.replay import replay
-    report = replay(args.bag, args.params, args.tolerance)
+    report = replay(args.bag, _scenario(args.params), args.tolerance)
     for line in report.lines():
         print(line)
     return 0 if report.ok else 1
@@ -151,12 +199,13 @@ def _plot(args: argparse.Namespace) -> int:
     from robot_control.bag import bag_files
     from robot_control.plotting import plot_bag
     bag = Path(args.bag)
+    scenario = _scenario(args.scenario) if args.scenario else None
     output = Path(args.output) if args.output else bag.with_suffix('.png')
     inputs = {file: 'a file of the bag' for file in bag_files(bag)}
     if args.scenario:
         inputs[Path(args.scenario)] = 'the parameter file'
     _plot_output(output, '--output', {bag: 'the bag', **inputs})
-    for line in plot_bag(bag, output, args.scenario, args.joint).lines():
+    for line in plot_bag(bag, output, scenario, args.joint).lines():
         print(line)
     return 0
 
@@ -176,12 +225,28 @@ def _bag_recover(args: argparse.Namespace) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from robot_control.scenario import load_scenario
+    from robot_control.controllers import JointPID
+    from robot_control.errors import GainError
     for name, value in (('--omega-n', args.omega_n), ('--zeta', args.zeta)):
         if value is not None and not (math.isfinite(value) and value > 0.0):
             raise ConfigError(f'{name} {value:g}: must be a finite number > 0')
+    if args.zeta is not None and args.omega_n is None:
+        raise ConfigError(f'--zeta {args.zeta:g}: give --omega-n too (a design places omega_n '
+                          'and zeta together)')
+    scenario = _scenario(args.config)
+    zeta = DESIGN_ZETA if args.zeta is None else args.zeta
+    if args.omega_n is not None:
+        if scenario.controller_name != JointPID.NODE_NAME:
+            raise ConfigError(f'--omega-n: the gain design is for {JointPID.NODE_NAME}; '
+                              f'{args.config} runs {scenario.controller_name}')
+        for option, name, value in (('--omega-n', 'design.omega_n', args.omega_n),
+                                    ('--zeta', 'design.zeta', zeta)):
+            try:  # the range the controller's own design parameters take
+                JointPID.PARAMETERS[name].validate(value)
+            except GainError as error:
+                raise ConfigError(f'{option} {value:g}: {error}') from None
     from robot_control.tuning import analyze
-    for line in analyze(load_scenario(args.config), args.omega_n, args.zeta):
+    for line in analyze(scenario, args.omega_n, zeta if args.omega_n is not None else None):
         print(line)
     return 0
 
@@ -190,9 +255,9 @@ def _plan(args: argparse.Namespace) -> int:
     """Plan the scenario's ``planner`` section (notes end of §4); plot it; run it."""
     from robot_control.planning.request import plan, resolve
     from robot_control.replay import robot_description
-    from robot_control.scenario import PLANNER_SECTION, load_scenario
+    from robot_control.scenario import PLANNER_SECTION
     from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
-    scenario = load_scenario(args.config)
+    scenario = _scenario(args.config)
     if args.plot:
         _plot_output(Path(args.plot), '--plot', {Path(args.config): 'the parameter file'})
     robot = robot_description(scenario)
@@ -258,7 +323,8 @@ def parser() -> argparse.ArgumentParser:
                                "for a scenario's gains")
     analyze_p.add_argument('config')
     analyze_p.add_argument('--omega-n', type=float, help='also design gains for this omega_n')
-    analyze_p.add_argument('--zeta', type=float, default=0.7, help='... and this zeta')
+    analyze_p.add_argument('--zeta', type=float, help=f'... and this zeta (default '
+                           f'{DESIGN_ZETA:g})')
     analyze_p.set_defaults(func=_analyze)
     params_p = sub.add_parser('params', help='every node parameter (markdown, as in README)')
     params_p.set_defaults(func=_params)
@@ -304,23 +370,76 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point. Errors of the user's making print one line and exit 2; a write that fails
-    (a full disk) one line and exit 1."""
+    (a full disk, standard output included) one line and exit 1; Ctrl-C one line and 130."""
     args = parser().parse_args(argv)
+    showwarning, warnings.showwarning = warnings.showwarning, _one_line_warning
+    stdout, sys.stdout = sys.stdout, _StandardOutput(sys.stdout)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # (a full device says so here, not in the interpreter's exit)
+        return code
     except RobotControlError as error:
         return _error(str(error), 2)
+    except KeyboardInterrupt:
+        return _error('interrupted', 130, 'robot-control: ')
     except BrokenPipeError:  # `robot-control replay ... | head -2`: the reader left, fine
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        _drop_stdout(stdout)
         return 0
+    except _StandardOutputError as error:
+        _drop_stdout(stdout)
+        return _error(f'cannot write to standard output: {error.strerror or error}', 1)
     except OSError as error:
         where = f'{error.filename}: ' if error.filename else ''
         return _error(f'{where}{error.strerror or error}', 1)
+    finally:
+        sys.stdout, warnings.showwarning = stdout, showwarning
 
 
-def _error(text: str, code: int) -> int:
-    print(f'robot-control: error: {text}', file=sys.stderr)
+def _error(text: str, code: int, prefix: str = 'robot-control: error: ') -> int:
+    print(f'{prefix}{text}', file=sys.stderr)
     return code
+
+
+class _StandardOutputError(OSError):
+    """Standard output cannot take what is printed (a full device)."""
+
+
+class _StandardOutput:
+    """``sys.stdout`` while a command runs: an error writing it is told apart from an error
+    writing a file (a BrokenPipeError, the reader gone, stays what it is)."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        return self._call(self._stream.write, text)
+
+    def flush(self) -> None:
+        self._call(self._stream.flush)
+
+    @staticmethod
+    def _call(method: Any, *args: Any) -> Any:
+        try:
+            return method(*args)
+        except BrokenPipeError:
+            raise
+        except OSError as error:
+            raise _StandardOutputError(error.errno, error.strerror) from None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def _drop_stdout(stream: Any) -> None:
+    """What is still buffered for standard output goes nowhere (no second error at exit)."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
+
+
+def _one_line_warning(message: Warning | str, category: type[Warning], filename: str,
+                      lineno: int, file: Any = None, line: str | None = None) -> None:
+    """A library's warning as one line of ours (not its source line)."""
+    print(f'robot-control: warning: {message} ({category.__name__}, '
+          f'{Path(filename).name}:{lineno})', file=sys.stderr)
 
 
 if __name__ == '__main__':

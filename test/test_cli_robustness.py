@@ -1,6 +1,6 @@
 """No tracebacks, and clear messages (issue 26, item 3): each bad input gets exactly one line
 on stderr, ``robot-control: error: ...``, a non-zero exit (2 for bad input, 1 for a write that
-fails) and leaves no output file behind.
+fails, 130 for Ctrl-C) and leaves no output file behind.
 
 Cases, each with the test that fails on the code before the fix (``test_`` left out):
 
@@ -8,23 +8,48 @@ Cases, each with the test that fails on the code before the fix (``test_`` left 
   a_bag_of_another_tool_or_of_bad_cdr_is_one_line; a foreign topic beside ours is plotted
   and listed: a_foreign_topic_beside_ours_is_listed_not_fatal
 - a 0-byte bag is not called readable (plot, replay, recover): an_empty_bag_is_called_empty
+- state_feedback on single_link, gravity_pd on flexible_joint (run, analyze, replay, plot):
+  a_controller_the_robot_cannot_take_is_one_line
+- --duration 1e308, analyze --omega-n 1e308, --zeta 1e308: numbers_beyond_what_runs_are_refused
+- --zeta without --omega-n, --omega-n on a controller without a PID design:
+  analyze_design_options_are_refused_where_they_mean_nothing
+- no raw RuntimeWarning (analyze --omega-n 1e150 overflowed): no_raw_runtime_warning
 - bag recover to a directory: recover_to_a_directory_is_one_line
 - plan --plot config.yaml (or a hard link to it): plan_plot_onto_the_config_is_refused
+- Ctrl-C during run (the bag complete, one line, exit 130): ctrl_c_during_a_recorded_run
 - an unwritable output path, root's too: an_unwritable_output_is_refused_before_any_work
+- stdout to a full device (/dev/full): stdout_to_a_full_device_is_one_line
 """
 
 import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
 from robot_control.cli import main
 
-from conftest import CONFIG, DATA, cli_error
+from conftest import CONFIG, DATA, REPO, cli_error
 
 STEP = CONFIG / 'single_link_step.yaml'
 PID = CONFIG / 'pid_step.yaml'
 PLANNED = CONFIG / 'two_link_planned.yaml'
 GOLDEN = DATA / 'golden_pid_step.mcap'
+
+
+def _cli(*argv: str, stdout=subprocess.PIPE) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'robot_control.cli', *argv], cwd=REPO,
+                          stdout=stdout, stderr=subprocess.PIPE, text=True, timeout=300)
+
+
+def _commands(config) -> list[list[str]]:
+    """Every command that reads a parameter file, given ``config``."""
+    return [['run', str(config), '--duration', '0.1'], ['analyze', str(config)],
+            ['replay', str(GOLDEN), '--params', str(config)],
+            ['plot', str(GOLDEN), '--scenario', str(config), '--output', 'never.png'],
+            ['plan', str(config)]]
 
 
 def _foreign_bags(tmp_path):
@@ -113,6 +138,88 @@ def test_an_empty_bag_is_called_empty(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ['empty.mcap']
 
 
+SINGLE_LINK_STATE_FEEDBACK = '''sim_bridge:
+  ros__parameters:
+    robot: single_link
+state_feedback_controller:
+  ros__parameters:
+    poles: [-60.0, -80.0, -200.0, -250.0]
+'''
+FLEXIBLE_GRAVITY_PD = '''sim_bridge:
+  ros__parameters:
+    robot: flexible_joint
+    physics_step: 0.0001
+gravity_pd_controller:
+  ros__parameters:
+    kp: [50.0]
+    kd: [2.0]
+'''
+
+
+@pytest.mark.parametrize('text, said', [
+    (SINGLE_LINK_STATE_FEEDBACK,
+     "state_feedback_controller: robot 'single_link' has no flexible joint (the state "
+     'feedback of notes section 4 is designed for flexible_joint)'),
+    (FLEXIBLE_GRAVITY_PD,
+     "gravity_pd_controller: robot 'flexible_joint' is not rigid (eq 55 needs q = the link "
+     'joints)')])
+def test_a_controller_the_robot_cannot_take_is_one_line(tmp_path, capsys, monkeypatch, text,
+                                                      said):
+    """Caught at the CLI's boundary: the controllers' own model checks raise a ValueError
+    (Pinocchio's, for gravity_pd) that is not theirs to word."""
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / 'config.yaml'
+    path.write_text(text)
+    for argv in _commands(path)[:4]:
+        assert cli_error(capsys, argv) == f'robot-control: error: {path}: {said}', argv
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['config.yaml']
+
+
+def test_numbers_beyond_what_runs_are_refused(capsys, tmp_path):
+    bag = tmp_path / 'x.mcap'
+    assert cli_error(capsys, ['run', str(STEP), '--duration', '1e308', '--record', str(bag)]) \
+        == ('robot-control: error: --duration 1e+308: beyond the last sim time a ROS stamp '
+            'holds (2147483647 s)')
+    assert not bag.exists()
+    assert cli_error(capsys, ['analyze', str(PID), '--omega-n', '1e308']) == \
+        ('robot-control: error: --omega-n 1e+308: design.omega_n=1e+308 is above the maximum '
+         '100000')
+    assert cli_error(capsys, ['analyze', str(PID), '--omega-n', '40', '--zeta', '1e308']) == \
+        'robot-control: error: --zeta 1e+308: design.zeta=1e+308 is above the maximum 100'
+
+
+def test_analyze_design_options_are_refused_where_they_mean_nothing(capsys):
+    assert cli_error(capsys, ['analyze', str(PID), '--zeta', '0.5']) == \
+        ('robot-control: error: --zeta 0.5: give --omega-n too (a design places omega_n and '
+         'zeta together)')
+    assert cli_error(capsys, ['analyze', str(STEP), '--omega-n', '30']) == \
+        (f'robot-control: error: --omega-n: the gain design is for joint_pid_controller; '
+         f'{STEP} runs joint_pd_controller')
+    assert main(['analyze', str(PID), '--omega-n', '40']) == 0  # the default zeta, 0.7
+    assert 'design for omega_n=40, zeta=0.7' in capsys.readouterr().out
+
+
+def test_no_raw_runtime_warning(capsys, monkeypatch):
+    """analyze --omega-n 1e150 overflowed in numpy (a raw RuntimeWarning and its source line):
+    refused now; and any library's warning comes out as one line of ours."""
+    line = cli_error(capsys, ['analyze', str(PID), '--omega-n', '1e150'])
+    assert 'above the maximum' in line and 'Warning' not in line
+    import warnings
+
+    import robot_control.tuning
+
+    def warns(*args):
+        warnings.warn('overflow encountered in multiply', RuntimeWarning)
+        return ['analysed']
+    monkeypatch.setattr(robot_control.tuning, 'analyze', warns)
+    assert main(['analyze', str(PID)]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == 'analysed\n'
+    assert captured.err.startswith('robot-control: warning: overflow encountered in multiply '
+                                   '(RuntimeWarning, test_cli_robustness.py:')
+    assert len(captured.err.splitlines()) == 1
+
+
 def test_recover_to_a_directory_is_one_line(tmp_path, capsys):
     assert cli_error(capsys, ['bag', 'recover', str(GOLDEN), str(tmp_path)]) == \
         f'robot-control: error: {tmp_path}: is a directory; give a file name'
@@ -132,6 +239,29 @@ def test_plan_plot_onto_the_config_is_refused(tmp_path, capsys):
     assert config.read_text() == PLANNED.read_text()
 
 
+def test_ctrl_c_during_a_recorded_run(tmp_path):
+    from robot_control.bag import read_bag
+    bag = tmp_path / 'long.mcap'
+    process = subprocess.Popen([sys.executable, '-m', 'robot_control.cli', 'run', str(PID),
+                                '--duration', '100000', '--record', str(bag)], cwd=REPO,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not list(tmp_path.glob('long.mcap.partial-*')):
+            time.sleep(0.1)
+        time.sleep(0.5)
+    finally:
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=60)
+    assert process.returncode == 130 and out == ''
+    contents = read_bag(bag)
+    ticks = len(contents.topic('/joint_states'))
+    assert contents.summary and ticks > 250
+    assert err == (f'robot-control: interrupted; the bag {bag} is complete ({ticks} '
+                   'ticks)\n')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['long.mcap']
+
+
 @pytest.mark.parametrize('argv', [
     ['run', str(STEP), '--plot', '{out}.png'], ['run', str(STEP), '--record', '{out}.mcap'],
     ['plot', str(GOLDEN), '--output', '{out}.png'], ['bag', 'recover', str(GOLDEN),
@@ -147,5 +277,15 @@ def test_an_unwritable_output_is_refused_before_any_work(tmp_path, capsys, argv)
         line = cli_error(capsys, [a.format(out=out) for a in argv])
         assert line.endswith(f'{out}{argv[-1][5:]}: cannot write there ({why})'), line
     assert sorted(p.name for p in tmp_path.iterdir()) == ['a-file']
+
+
+@pytest.mark.parametrize('argv', [('robots',), ('params',), ('analyze', str(PID)),
+                                  ('run', str(STEP), '--duration', '0.1')])
+def test_stdout_to_a_full_device_is_one_line(argv):
+    with open('/dev/full', 'w') as full:
+        result = _cli(*argv, stdout=full)
+    assert result.returncode == 1
+    assert result.stderr == ('robot-control: error: cannot write to standard output: No '
+                             'space left on device\n')
 
 
