@@ -28,17 +28,41 @@ _FLOAT = re.compile(r'^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$|^[-+]?\.(?:inf
                     r'|^\.(?:nan|NaN|NAN)$')
 
 
+_MERGE = 'tag:yaml.org,2002:merge'
+_NO_MERGE = ("a YAML merge key '<<': ROS 2 merges no keys in a parameter file (and refuses "
+             'the alias a merge names); write the keys out')
+
+
 class _ParameterFileLoader(yaml.SafeLoader):
-    """SafeLoader reading numbers like ``ros2 run --params-file`` and refusing duplicate keys."""
+    """SafeLoader reading numbers like ``ros2 run --params-file`` and refusing what ROS's
+    parser refuses or reads otherwise: duplicate keys, merge keys, anchors and aliases, keys
+    that are not plain scalars."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            line = event.start_mark.line + 1
+            if isinstance(index, yaml.ScalarNode) and index.tag == _MERGE:
+                raise ConfigError(f'line {line}: {_NO_MERGE}')
+            raise ConfigError(f'line {line}: a YAML alias (*{event.anchor}): a ROS 2 parameter '
+                              "file takes none (rcl's parser: 'Will not support aliasing'); "
+                              'write the value out')
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
+            line = key_node.start_mark.line + 1
+            if key_node.tag == _MERGE:
+                raise ConfigError(f'line {line}: {_NO_MERGE}')
+            if not isinstance(key_node, yaml.ScalarNode):
+                kind = 'list' if isinstance(key_node, yaml.SequenceNode) else 'mapping'
+                raise ConfigError(f'line {line}: a key that is a {kind}; a parameter file names '
+                                  'its keys with plain words')
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
-                raise ConfigError(f'line {key_node.start_mark.line + 1}: duplicate key {key!r} '
-                                  f'(first on line {seen[key] + 1}); a parameter file names '
-                                  'each key once')
+                raise ConfigError(f'line {line}: duplicate key {key!r} (first on line '
+                                  f'{seen[key] + 1}); a parameter file names each key once')
             seen[key] = key_node.start_mark.line
         return super().construct_mapping(node, deep=deep)
 
@@ -98,13 +122,33 @@ def parse_scenario(document: Any, where: str = '<scenario>', path: Path | None =
                     _section(document, controllers[0], where), extra)
 
 
+def read_text_file(path: Path, what: str = 'a parameter file') -> str:
+    """The text of ``path``, which must be UTF-8 (as ROS reads a parameter file); ConfigError
+    says what it is otherwise (UTF-16 or UTF-32 by its byte-order mark, binary, unreadable)."""
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise ConfigError(f'{path}: cannot read: {error.strerror or error}') from None
+    for name, marks in (('UTF-32', (b'\xff\xfe\x00\x00', b'\x00\x00\xfe\xff')),
+                        ('UTF-16', (b'\xff\xfe', b'\xfe\xff'))):
+        if data.startswith(marks):
+            raise ConfigError(f'{path}: {name} text; {what} is UTF-8 (convert it, e.g. iconv '
+                              f'-f {name} -t UTF-8)')
+    try:
+        text = data.decode('utf-8')
+    except UnicodeDecodeError as error:
+        raise ConfigError(f'{path}: not UTF-8 text (byte 0x{data[error.start]:02x} at offset '
+                          f'{error.start}): {what} is a UTF-8 YAML file') from None
+    if '\x00' in text:
+        raise ConfigError(f'{path}: a binary file (a NUL byte at offset {text.index(chr(0))}): '
+                          f'{what} is a UTF-8 YAML file')
+    return text
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario file; ConfigError names the file, the line or the bad key."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as error:
-        raise ConfigError(f'{path}: cannot read: {error.strerror}') from None
+    text = read_text_file(path)
     try:
         document = read_parameter_file(text)
     except ConfigError as error:

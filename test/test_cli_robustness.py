@@ -4,6 +4,10 @@ fails, 130 for Ctrl-C) and leaves no output file behind.
 
 Cases, each with the test that fails on the code before the fix (``test_`` left out):
 
+- a binary, UTF-16 or UTF-32 config to run, analyze, replay --params, plot --scenario, plan:
+  a_config_that_is_not_utf8_text_is_one_line
+- a YAML merge key (named as such), an alias, a list as a key:
+  yaml_the_ros_parser_refuses_is_named
 - plot (and replay) of an MCAP of another tool, or of bad CDR:
   a_bag_of_another_tool_or_of_bad_cdr_is_one_line; a foreign topic beside ours is plotted
   and listed: a_foreign_topic_beside_ours_is_listed_not_fatal
@@ -50,6 +54,41 @@ def _commands(config) -> list[list[str]]:
             ['replay', str(GOLDEN), '--params', str(config)],
             ['plot', str(GOLDEN), '--scenario', str(config), '--output', 'never.png'],
             ['plan', str(config)]]
+
+
+@pytest.mark.parametrize('kind, said', [
+    ('utf-16', 'UTF-16 text; a parameter file is UTF-8 (convert it, e.g. iconv -f UTF-16 -t '
+               'UTF-8)'),
+    ('utf-32', 'UTF-32 text; a parameter file is UTF-8'),
+    ('binary', 'not UTF-8 text (byte 0xff at offset 4): a parameter file is a UTF-8 YAML file'),
+    ('nul', 'a binary file (a NUL byte at offset 3): a parameter file is a UTF-8 YAML file')])
+def test_a_config_that_is_not_utf8_text_is_one_line(tmp_path, capsys, monkeypatch, kind,
+                                                   said):
+    monkeypatch.chdir(tmp_path)
+    config = tmp_path / 'config.yaml'
+    text = STEP.read_text()
+    config.write_bytes({'utf-16': text.encode('utf-16'), 'utf-32': text.encode('utf-32'),
+                        'binary': b'\x7fELF\xff\xfe\x00\x01', 'nul': b'abc\x00'}[kind])
+    for argv in _commands(config):
+        assert said in cli_error(capsys, argv), argv
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['config.yaml']
+
+
+@pytest.mark.parametrize('edit, said', [
+    (('kp: [20.0]', '<<: {kp: [20.0]}'),
+     "line 11: a YAML merge key '<<': ROS 2 merges no keys in a parameter file"),
+    (('kd: [0.0]', 'kd: &gains [0.0]\n    kp: *gains'),
+     "line 13: a YAML alias (*gains): a ROS 2 parameter file takes none (rcl's parser: 'Will "
+     "not support aliasing')"),
+    (('kp: [20.0]', '? [kp]\n    : [20.0]'),
+     'line 11: a key that is a list; a parameter file names its keys with plain words')])
+def test_yaml_the_ros_parser_refuses_is_named(tmp_path, capsys, edit, said):
+    config = tmp_path / 'config.yaml'
+    text = STEP.read_text()
+    assert edit[0] in text
+    config.write_text(text.replace(*edit))
+    assert cli_error(capsys, ['run', str(config)]).startswith(
+        f'robot-control: error: {config}: {said}')
 
 
 def _foreign_bags(tmp_path):
