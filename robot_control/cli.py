@@ -271,10 +271,11 @@ def _plan(args: argparse.Namespace) -> int:
     sim = SIM_BRIDGE_PARAMETERS.resolve(dict(scenario.sim), robot.n_joints)
     start = values['start'] or sim['initial_position'] or [0.0] * robot.n_joints
     outcome = plan(robot.name, robot.joint_names, values, start)
+    if not outcome.result.success:  # (one line: what failed)
+        print(f'robot-control: error: {outcome.lines()[0]}', file=sys.stderr)
+        return 1
     for line in outcome.lines():
         print(line)
-    if not outcome.result.success:
-        return 1
     if args.plot:
         from robot_control.planning.collision import CollisionChecker
         from robot_control.planning.plotting import plot_plan

@@ -16,6 +16,15 @@ from robot_control.errors import ConfigError, GainError
 Value = Any  # bool | int | float | str | list[float] | list[str]
 
 
+def exact(number: float) -> str:
+    """``number`` as ``:g`` writes it where that reads back as the same number, else in full
+    (2147483648, not 2.14748e+09): a limit is printed as it is."""
+    text = f'{number:g}'
+    if not math.isfinite(number) or float(text) == number:
+        return text
+    return str(int(number)) if float(number).is_integer() else repr(float(number))
+
+
 @dataclass(frozen=True)
 class ParamSpec:
     """One declared parameter.
@@ -43,8 +52,8 @@ class ParamSpec:
             return f'one of {", ".join(self.choices)}'
         if self.minimum is None and self.maximum is None:
             return ''
-        low = '-inf' if self.minimum is None else f'{self.minimum:g}'
-        high = 'inf' if self.maximum is None else f'{self.maximum:g}'
+        low = '-inf' if self.minimum is None else exact(self.minimum)
+        high = 'inf' if self.maximum is None else exact(self.maximum)
         return f'range [{low}, {high}]'
 
     def describe(self) -> str:
@@ -112,13 +121,15 @@ class ParamSpec:
         number = float(value)
         if not math.isfinite(number):
             raise GainError(f'{self.name}={number} is not finite')
+        given = str(value) if isinstance(value, int) else exact(number)  # (as written)
         if self.minimum is not None:
             if self.strict_minimum and number <= self.minimum:
-                raise GainError(f'{self.name}={number:g} must be > {self.minimum:g}')
+                raise GainError(f'{self.name}={given} must be > {exact(self.minimum)}')
             if number < self.minimum:
-                raise GainError(f'{self.name}={number:g} is below the minimum {self.minimum:g}')
+                raise GainError(f'{self.name}={given} is below the minimum '
+                                f'{exact(self.minimum)}')
         if self.maximum is not None and number > self.maximum:
-            raise GainError(f'{self.name}={number:g} is above the maximum {self.maximum:g}')
+            raise GainError(f'{self.name}={given} is above the maximum {exact(self.maximum)}')
         return number
 
 

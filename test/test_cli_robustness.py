@@ -23,6 +23,11 @@ Cases, each with the test that fails on the code before the fix (``test_`` left 
 - Ctrl-C during run (the bag complete, one line, exit 130): ctrl_c_during_a_recorded_run
 - an unwritable output path, root's too: an_unwritable_output_is_refused_before_any_work
 - stdout to a full device (/dev/full): stdout_to_a_full_device_is_one_line
+- plan failures on stderr, not stdout: a_plan_that_fails_says_so_on_stderr
+- start == goal: a_goal_that_is_the_start_is_refused
+- seed limits printed exactly: limits_are_printed_exactly
+- "outside the joint limits" only where the joints have limits:
+  outside_the_limits_only_where_there_are_limits
 """
 
 import os
@@ -31,6 +36,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from robot_control.cli import main
@@ -328,3 +334,34 @@ def test_stdout_to_a_full_device_is_one_line(argv):
                              'space left on device\n')
 
 
+def test_a_plan_that_fails_says_so_on_stderr():
+    result = _cli('plan', str(PLANNED), '--goal', '2.2', '0')  # into the block
+    assert result.returncode == 1 and result.stdout == ''
+    assert result.stderr.startswith('robot-control: error: rrt_connect in scene '
+                                    'two_link_obstacles: no path (goal [2.2, 0.0] is in '
+                                    'collision)')
+    assert len(result.stderr.splitlines()) == 1
+
+
+def test_a_goal_that_is_the_start_is_refused(capsys):
+    assert cli_error(capsys, ['plan', str(PLANNED), '--goal', '-0.6', '1.2']) == \
+        ('robot-control: error: planner: the goal [-0.6, 1.2] is the start: nothing to plan '
+         '(give another goal)')
+
+
+def test_limits_are_printed_exactly(capsys):
+    assert cli_error(capsys, ['plan', str(PLANNED), '--seed', '3000000000']) == \
+        'robot-control: error: seed=3000000000 is above the maximum 2147483648'
+    from robot_control.params import exact
+    assert [exact(x) for x in (2**31, 16777216, 1e5, 0.001, 2.5, 1e-9, 100)] == \
+        ['2147483648', '16777216', '100000', '0.001', '2.5', '1e-09', '100']
+
+
+def test_outside_the_limits_only_where_there_are_limits(capsys):
+    from robot_control.planning.collision import CollisionChecker
+    line = cli_error(capsys, ['plan', str(PLANNED), '--goal', '10', '0'], code=1)
+    assert ('goal [10.0, 0.0] is outside [-3.142, 3.142], the range planned for joint1 (it has '
+            'no limits; angles do not wrap)') in line and 'joint limits' not in line
+    arm7 = CollisionChecker('arm7', None)
+    assert arm7.outside(np.full(7, 3.0)) == 'outside the limits [-2.9, 2.9] of joint1'
+    assert arm7.outside(np.zeros(7)) == ''

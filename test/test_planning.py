@@ -257,8 +257,9 @@ def test_unplannable_queries_fail_with_a_reason(checkers):
                        free, blocked)):
         assert not result.success and 'in collision' in result.message
         assert result.path.shape == (0, 2) and result.length == math.inf
-    assert 'outside the joint limits' in rrt(checker, free, np.array([4.0, 0.0]),
-                                             np.random.default_rng(0)).message
+    # the two-link arm's joints have no limits: the planner's box is +-pi, and says so
+    assert 'is outside [-3.142, 3.142], the range planned for joint1 (it has no limits' in rrt(
+        checker, free, np.array([4.0, 0.0]), np.random.default_rng(0)).message
     few = rrt(checker, *checker.blocked_queries(1, seed=3)[0], np.random.default_rng(0),
               max_iterations=1)
     assert not few.success and 'not reached in 1 iterations' in few.message

@@ -62,6 +62,7 @@ class CollisionChecker:
                                  for j in range(model.njnt))
         self.qpos_index = np.asarray(model.jnt_qposadr, dtype=int)
         limited = np.asarray(model.jnt_limited, dtype=bool)
+        self.limited = limited  # per joint: has a range of its own (else the box is +-pi)
         self.lower = np.where(limited, model.jnt_range[:, 0], -math.pi)
         self.upper = np.where(limited, model.jnt_range[:, 1], math.pi)
         self._limits = list(zip(self.lower.tolist(), self.upper.tolist()))
@@ -103,6 +104,18 @@ class CollisionChecker:
         """True when lower <= q <= upper."""
         q = np.asarray(q, dtype=float)
         return not ((q < self.lower).any() or (q > self.upper).any())
+
+    def outside(self, q: ArrayLike) -> str:
+        """Why ``q`` is outside the C-space box ('' when it is inside): the first joint beyond
+        its limits, or beyond +-pi where the joint has none."""
+        q = np.asarray(q, dtype=float)
+        for j in np.flatnonzero((q < self.lower) | (q > self.upper)):
+            box = f'[{self.lower[j]:.4g}, {self.upper[j]:.4g}]'
+            if self.limited[j]:
+                return f'outside the limits {box} of {self.joint_names[j]}'
+            return (f'outside {box}, the range planned for {self.joint_names[j]} (it has no '
+                    'limits; angles do not wrap)')
+        return ''
 
     def in_collision(self, q: ArrayLike) -> bool:
         """True when q is outside the joint limits or a contact is closer than ``margin``."""

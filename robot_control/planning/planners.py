@@ -98,8 +98,7 @@ class _Run:
         """Why the query cannot be planned at all ('' when start and goal are free)."""
         for name, q in (('start', start), ('goal', goal)):
             if self.checker.in_collision(q):
-                where = 'outside the joint limits' if not self.checker.within_limits(q) else \
-                    'in collision'
+                where = self.checker.outside(q) or 'in collision'
                 return f'{name} {np.round(q, 4).tolist()} is {where}'
         return ''
 

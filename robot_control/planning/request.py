@@ -112,6 +112,9 @@ def plan(robot_name: str, joint_names: Sequence[str], values: Mapping[str, Any],
     if start_q.shape != (n,) or goal.shape != (n,):
         raise ConfigError(f'planner: start and goal need {n} values (joints '
                           f'{", ".join(joint_names)})')
+    if np.array_equal(start_q, goal):
+        raise ConfigError(f'planner: the goal {goal.tolist()} is the start: nothing to plan '
+                          '(give another goal)')
     if v['planner'] == 'prm':
         result = ProbabilisticRoadmap(checker, rng, n_samples=v['roadmap_samples']).query(
             start_q, goal)
