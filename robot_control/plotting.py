@@ -20,6 +20,7 @@ from robot_control import messages as msgs
 from robot_control.bag import BagContents, CorruptChunk
 from robot_control.errors import BagError, ConfigError
 from robot_control.metrics import StepMetrics, closed_loop_step, find_step, step_metrics
+from robot_control.outputs import written
 from robot_control.runner import RunLog
 from robot_control.scenario import Scenario
 
@@ -69,12 +70,21 @@ def plot_run(log: RunLog, path: str | Path, title: str = '') -> Path:
 
 def save_figure(figure: Any, path: str | Path) -> Path:
     """Lay out, write (making the folder) and close a matplotlib figure; its path."""
-    import matplotlib.pyplot as plt
     figure.tight_layout()
+    return write_figure(figure, path)
+
+
+def write_figure(figure: Any, path: str | Path) -> Path:
+    """Write a matplotlib figure to ``path`` -- in the format its suffix names, under a
+    temporary name renamed once complete (``outputs.written``: a full disk leaves no partial
+    image) -- and close it; its path."""
+    import matplotlib.pyplot as plt
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=90)
-    plt.close(figure)
+    try:
+        with written(out) as temporary:
+            figure.savefig(temporary, dpi=90, format=out.suffix.lstrip('.').lower() or 'png')
+    finally:
+        plt.close(figure)
     return out
 
 
@@ -152,7 +162,8 @@ class BagSeries:
     """What ``read_series`` took from a bag: joint positions (``/joint_states``), the
     references (``*/desired``, one per controller), the commands (``/motor_voltage``, volts),
     the wrench (``/wrench``) and the controllers' states (``*/state``); ``counts`` holds the
-    messages read per topic, ``ignored`` the topics not plotted."""
+    messages read per topic, ``ignored`` the topics not plotted, ``undecoded`` a line per topic
+    whose messages could not be decoded (``BagContents.undecoded_lines``)."""
 
     path: Path
     counts: dict[str, int]
@@ -165,6 +176,7 @@ class BagSeries:
     truncated: bool = False
     problem: str = ''
     corrupt: tuple[CorruptChunk, ...] = ()
+    undecoded: tuple[str, ...] = ()
 
     def all_series(self) -> list[Series]:
         """Every series read."""
@@ -220,7 +232,8 @@ def read_series(path: str | Path) -> BagSeries:
         states={t: s for t, s in sorted(built.items()) if t.endswith('/state')
                 and t != msgs.TOPIC_JOINT_STATES},
         ignored=tuple(sorted(ignored)), truncated=contents.truncated,
-        problem=contents.problem, corrupt=tuple(contents.corrupt))
+        problem=contents.problem, corrupt=tuple(contents.corrupt),
+        undecoded=tuple(contents.undecoded_lines()))
 
 
 @dataclass(frozen=True)
@@ -431,6 +444,7 @@ class BagPlot:
                 out.append(f'{s.topic}: ' + ', '.join(dropped))
         if series.ignored:
             out.append('not plotted: ' + ', '.join(series.ignored))
+        out += series.undecoded
         for joint in self.joints:
             out += self._joint_lines(joint)
         out += self.notes
@@ -540,11 +554,13 @@ def plot_bag(bag: str | Path, output: str | Path | None = None,
     bag = Path(bag)
     out_path = Path(output) if output is not None else bag.with_suffix('.png')
     series = read_series(bag)
+    undecoded = f' ({"; ".join(series.undecoded)})' if series.undecoded else ''
     if not series.counts:
-        raise BagError(f'{bag}: no messages to plot')
+        raise BagError(f'{bag}: no messages to plot{undecoded}')
     if series.positions is None and series.command is None and not series.states:
         raise BagError(f'{bag}: none of {msgs.TOPIC_JOINT_STATES}, {msgs.TOPIC_MOTOR_VOLTAGE}, '
-                       f'*/desired, */state; the bag holds {", ".join(sorted(series.counts))}')
+                       f'*/desired, */state; the bag holds {", ".join(sorted(series.counts))}'
+                       f'{undecoded}')
     controlled: list[str] = []
     for desired in series.desired.values():
         controlled += [n for n in desired.names if n not in controlled]
@@ -667,9 +683,7 @@ def _draw(result: BagPlot, joint: str | None, plt: Any) -> None:
     axes[-1].set_xlabel('sim time (header stamp) [s]')
     axes[0].set_title(result.bag.name + (f' (dotted: predicted from {result.scenario})'
                                          if result.predictions else ''), fontsize='medium')
-    result.output.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(result.output, dpi=90)
-    plt.close(figure)
+    write_figure(figure, result.output)
 
 
 def _draw_joints(axis: Any, result: BagPlot) -> None:
