@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 
 
 PLOT_FORMATS = ('.png', '.pdf', '.svg')
+PLAN_TRACKING_TOLERANCE = 0.05  # rad: `plan --run` off the path by more: it did not follow
 LOG_ROWS = 20_000  # what the plot and the summary keep of a long run (memory stays flat)
 DESIGN_ZETA = 0.7  # analyze --omega-n without --zeta
 LONGEST_RUN = 2**31 - 1  # s: the last sim time a ROS stamp holds (builtin_interfaces/Time.sec)
@@ -261,14 +262,24 @@ def _plan(args: argparse.Namespace) -> int:
     if args.plot:
         _plot_output(Path(args.plot), '--plot', {Path(args.config): 'the parameter file'})
     robot = robot_description(scenario)
+    if PLANNER_SECTION not in scenario.extra and not args.goal:
+        raise ConfigError(f'{args.config}: no {PLANNER_SECTION} section: nothing says where to '
+                          f'go (add {PLANNER_SECTION}: ros__parameters: goal: [...], or --goal)')
     values = dict(scenario.extra.get(PLANNER_SECTION, {}))
     for name in ('planner', 'seed'):
         if getattr(args, name) is not None:
             values[name] = getattr(args, name)
     if args.goal:
         values['goal'] = list(args.goal)
-    values = resolve(values, robot.n_joints)
     sim = SIM_BRIDGE_PARAMETERS.resolve(dict(scenario.sim), robot.n_joints)
+    # plan in the world the simulation runs: sim_bridge's scene, unless the planner names it
+    if sim['scene'] and values.get('scene') and values['scene'] != sim['scene']:
+        raise ConfigError(f'{args.config}: {PLANNER_SECTION}.scene {values["scene"]!r} is not '
+                          f'the scene sim_bridge runs ({sim["scene"]!r}): a plan there says '
+                          'nothing of this world')
+    if sim['scene'] and not values.get('scene'):
+        values['scene'] = sim['scene']
+    values = resolve(values, robot.n_joints)
     start = values['start'] or sim['initial_position'] or [0.0] * robot.n_joints
     outcome = plan(robot.name, robot.joint_names, values, start)
     if not outcome.result.success:  # (one line: what failed)
@@ -294,10 +305,19 @@ def _plan(args: argparse.Namespace) -> int:
                   trajectory=outcome.followed, on_tick=keep)
         error = np.abs(np.asarray(log.position)[:, :robot.n_joints]
                        - np.asarray(log.desired)).max()
+        contacts = seen['plant'].contact_ticks
         print(f'run: {scenario.controller_name} followed it to t={log.time[-1]:.3f} s; largest '
-              f'|q - q_d| = {error:.3g} rad; obstacle contacts (MuJoCo): '
-              f'{seen["plant"].contact_ticks} ticks')
-        return 0 if outcome.followed_free and seen['plant'].contact_ticks == 0 else 1
+              f'|q - q_d| = {error:.3g} rad; obstacle contacts (MuJoCo): {contacts} ticks')
+        # the search kept `clearance` from every obstacle: tracking off the path by more
+        # than what that clearance allows at the links is not following it
+        strayed = error > PLAN_TRACKING_TOLERANCE
+        if contacts or strayed:
+            print('robot-control: error: the run left the plan ('
+                  + (f'{contacts} ticks in contact' if contacts else
+                     f'|q - q_d| reached {error:.3g} rad > {PLAN_TRACKING_TOLERANCE:g} rad')
+                  + f'): {scenario.controller_name} does not follow the path', file=sys.stderr)
+            return 1
+        return 0 if outcome.followed_free else 1
     return 0 if outcome.followed_free else 1
 
 

@@ -184,14 +184,18 @@ class ParamTable:
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
-    """Nested YAML mappings to ROS-style dotted names: {'wall': {'k': 1}} -> {'wall.k': 1}."""
+    """Nested YAML mappings to ROS-style dotted names: {'wall': {'k': 1}} -> {'wall.k': 1};
+    ConfigError for a name given twice, once dotted and once nested (``wall.position: 0.3``
+    beside ``wall: {position: 0.6}``: which one runs would be the file's order)."""
     flat: dict[str, Any] = {}
     for key, value in tree.items():
         name = f'{prefix}{key}'
-        if isinstance(value, Mapping):
-            flat.update(flatten(value, f'{name}.'))
-        else:
-            flat[name] = value
+        inner = flatten(value, f'{name}.') if isinstance(value, Mapping) else {name: value}
+        twice = sorted(set(inner) & set(flat))
+        if twice:
+            raise ConfigError(f'parameter {twice[0]} given twice (dotted and nested): give it '
+                              'once')
+        flat.update(inner)
     return flat
 
 

@@ -94,7 +94,14 @@ def _section(document: Mapping[str, Any], node: str, where: str) -> dict[str, An
     params = body['ros__parameters']
     if not isinstance(params, Mapping):
         raise ConfigError(f'{where}: {node}.ros__parameters must be a mapping')
-    return flatten(params)
+    extra = [str(k) for k in body if k != 'ros__parameters']
+    if extra:
+        raise ConfigError(f'{where}: {node}: {extra[0]!r} beside ros__parameters is not read '
+                          '(ROS takes only ros__parameters): move it inside')
+    try:
+        return flatten(params)
+    except ConfigError as error:
+        raise ConfigError(f'{where}: {node}: {error}') from None
 
 
 def parse_scenario(document: Any, where: str = '<scenario>', path: Path | None = None

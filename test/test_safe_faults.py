@@ -295,3 +295,53 @@ def test_a_reference_shaped_without_its_type_is_refused():
     with pytest.raises(ConfigError, match='reference.offset given without reference.type'):
         build(Scenario(scenario.path, scenario.sim, scenario.controller_name, partial,
                        scenario.extra))
+
+
+@pytest.mark.parametrize('text, why', [
+    ('sim_bridge:\n  ros__parameters:\n    robot: two_link_arm\n    wall.position: 0.3\n'
+     '    wall:\n      position: 0.6\n', 'wall.position given twice'),
+    ('sim_bridge:\n  ros__parameters:\n    robot: two_link_arm\n  gravity: false\n',
+     "'gravity' beside ros__parameters is not read"),
+])
+def test_a_parameter_given_twice_or_beside_ros_parameters_is_refused(tmp_path, text, why):
+    """Issue 26: the later of a dotted and a nested key won silently; a key beside
+    ros__parameters was ignored."""
+    from robot_control.errors import ConfigError
+    path = tmp_path / 'twice.yaml'
+    path.write_text(text + 'gravity_pd_controller:\n  ros__parameters:\n    kp: [1.0]\n')
+    with pytest.raises(ConfigError, match=why):
+        load_scenario(path)
+
+
+def _planned_variant(tmp_path, edit) -> str:
+    import yaml
+    document = yaml.safe_load((CONFIG / 'two_link_planned.yaml').read_text())
+    edit(document)
+    path = tmp_path / 'variant.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return str(path)
+
+
+def test_plan_without_a_planner_section_or_in_another_world_is_refused(tmp_path, capsys):
+    """Issue 26: no planner section planned to a default goal of zeros; a planner scene that
+    is not sim_bridge's reported "collision-free" in another world."""
+    from conftest import cli_error
+    bare = _planned_variant(tmp_path, lambda d: d.pop('planner'))
+    assert 'no planner section' in cli_error(capsys, ['plan', bare])
+    elsewhere = _planned_variant(tmp_path, lambda d: (
+        d['sim_bridge']['ros__parameters'].__setitem__('scene', 'two_link_obstacles'),
+        d['planner']['ros__parameters'].__setitem__('scene', 'arm7_shelf')))
+    assert 'is not the scene sim_bridge runs' in cli_error(capsys, ['plan', elsewhere])
+
+
+def test_plan_run_on_a_controller_that_does_not_follow_the_path_fails_with_a_line(tmp_path,
+                                                                              capsys):
+    from conftest import cli_error
+    def set_point_pd(document):  # PD + gravity chases a moving reference with a lag
+        document.pop('inverse_dynamics_controller')
+        document['gravity_pd_controller'] = {'ros__parameters': {
+            'kp': [20.0], 'kd': [2.0], 'reference.type': 'constant',
+            'reference.offset': [-0.6, 1.2]}}
+    weak = _planned_variant(tmp_path, set_point_pd)
+    line = cli_error(capsys, ['plan', weak, '--run'], code=1)
+    assert 'does not follow the path' in line
