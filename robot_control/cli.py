@@ -5,6 +5,7 @@
     robot-control replay BAG.mcap --params CONFIG.yaml [--tolerance 1e-9]
     robot-control plan CONFIG.yaml [--planner P] [--goal Q...] [--plot OUT.png] [--run]
     robot-control plot BAG [--scenario CONFIG.yaml] [--output OUT.png]
+    robot-control urdf ROBOT [-o FILE]
 """
 
 from __future__ import annotations
@@ -220,6 +221,17 @@ def _params(args: argparse.Namespace) -> int:
     return 0
 
 
+def _urdf(args: argparse.Namespace) -> int:
+    from sim_bridge.urdf import robot_urdf
+    text = robot_urdf(args.robot)
+    if args.output:
+        _writable(Path(args.output), 'output')
+        Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='robot-control', description=__doc__.splitlines()[0])
@@ -267,6 +279,10 @@ def parser() -> argparse.ArgumentParser:
     plot_p.add_argument('--output', help='the image to write (default: the bag with .png)')
     plot_p.add_argument('--joint', help='plot and measure this joint only')
     plot_p.set_defaults(func=_plot)
+    urdf_p = sub.add_parser('urdf', help="a robot's URDF, generated from its MJCF")
+    urdf_p.add_argument('robot', help='robot name (robot-control robots lists them)')
+    urdf_p.add_argument('-o', '--output', help='write it here (default: standard output)')
+    urdf_p.set_defaults(func=_urdf)
     bag_p = sub.add_parser('bag', help='bag tools')
     bag_sub = bag_p.add_subparsers(dest='bag_command', required=True)
     recover_p = bag_sub.add_parser('recover', help='write a complete bag (summary, footer) from '
