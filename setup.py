@@ -48,7 +48,10 @@ setup(
         'matplotlib>=3.7',
     ],
     extras_require={
-        'test': ['pytest>=7', 'pytest-xdist>=3', 'ruff>=0.5', 'mypy>=1.8'],
+        'test': ['pytest>=7', 'pytest-xdist>=3', 'ruff>=0.5', 'mypy>=1.8', 'imageio>=2.9',
+                 'imageio-ffmpeg>=0.4'],
+        # robot-control video BAG -o run.mp4 (a GIF or PNG needs neither)
+        'video': ['imageio>=2.9', 'imageio-ffmpeg>=0.4'],
         # what a source-built ROS 2 Jazzy needs from this venv (ros2cli, launch), and colcon
         'ros': ['lark', 'packaging', 'psutil', 'argcomplete', 'colcon-common-extensions'],
         # bench/bench_planning.py compares the planners with OMPL's

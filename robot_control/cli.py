@@ -6,6 +6,7 @@
     robot-control plan CONFIG.yaml [--planner P] [--goal Q...] [--plot OUT.png] [--run]
     robot-control plot BAG [--scenario CONFIG.yaml] [--output OUT.png]
     robot-control urdf ROBOT [-o FILE]
+    robot-control video BAG [-o OUT.mp4|.gif|.png] [--params CONFIG.yaml] [--at S] [--size WxH]
 """
 
 from __future__ import annotations
@@ -232,6 +233,23 @@ def _urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _video(args: argparse.Namespace) -> int:
+    from robot_control.video import render_bag, select_gl
+    select_gl()  # (before MuJoCo is imported: it reads MUJOCO_GL once)
+    bag = Path(args.bag)
+    output = Path(args.output) if args.output else bag.with_suffix('.mp4')
+    inputs = [bag] + ([Path(args.params)] if args.params else [])
+    if any(output.resolve() == p.resolve() for p in inputs):
+        raise ConfigError(f'--output {output}: is an input; an input is never overwritten')
+    _writable(output, 'output')
+    width, _, height = args.size.partition('x')
+    if not (width.isdigit() and height.isdigit()):
+        raise ConfigError(f'--size {args.size}: give WIDTHxHEIGHT in pixels, e.g. 640x480')
+    for line in render_bag(bag, output, args.params, args.at, int(width), int(height)).lines():
+        print(line)
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='robot-control', description=__doc__.splitlines()[0])
@@ -283,6 +301,18 @@ def parser() -> argparse.ArgumentParser:
     urdf_p.add_argument('robot', help='robot name (robot-control robots lists them)')
     urdf_p.add_argument('-o', '--output', help='write it here (default: standard output)')
     urdf_p.set_defaults(func=_urdf)
+    video_p = sub.add_parser('video', help="render a bag's run with MuJoCo (offscreen): "
+                             'MP4, GIF, or a PNG still')
+    video_p.add_argument('bag', help='MCAP bag (robot-control run --record, or ros2 bag)')
+    video_p.add_argument('-o', '--output', help='.mp4, .gif or .png (default: the bag with '
+                         '.mp4)')
+    video_p.add_argument('--params', help='the parameter file the bag was made from (the '
+                         'environment: wall, table, rail, push, obstacles)')
+    video_p.add_argument('--at', type=float, help='sim time of the still (.png; default: the '
+                         'end)')
+    video_p.add_argument('--size', default='640x480', help='WIDTHxHEIGHT in pixels (default '
+                         '640x480)')
+    video_p.set_defaults(func=_video)
     bag_p = sub.add_parser('bag', help='bag tools')
     bag_sub = bag_p.add_subparsers(dest='bag_command', required=True)
     recover_p = bag_sub.add_parser('recover', help='write a complete bag (summary, footer) from '

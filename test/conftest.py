@@ -25,6 +25,8 @@ if HAVE_RCLPY:  # any rclpy this test process starts stays on loopback (see ros_
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line('markers', 'ros: needs rclpy and a ROS 2 Jazzy environment')
     config.addinivalue_line('markers', 'rosbag2: needs `ros2 bag` (rosbag2) as well')
+    config.addinivalue_line('markers', 'gl: renders with MuJoCo offscreen (EGL or OSMesa); '
+                            'skips, saying what to install, where none works')
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -49,6 +51,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
                                     'rosbag2 tests: ros2 bag available, none skipped')
     else:
         terminalreporter.write_line(f'ROS tests skipped (no rclpy): {len(ros)}')
+    gl = [r for r in skipped if 'gl' in getattr(r, 'keywords', {})]
+    if gl:
+        terminalreporter.write_line(f'video tests skipped (no offscreen OpenGL): {len(gl)}')
 
 
 @pytest.fixture
