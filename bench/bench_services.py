@@ -17,7 +17,9 @@ import argparse
 import os
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -71,12 +73,15 @@ def _latencies(node, executor, service: str, rate: float, seconds: float, client
 
 def _estop_ticks(node, executor, trials: int) -> list[int]:
     """Ticks from the sim time an ~/estop is answered at to the first applied 0 V."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_srvs.srv import Trigger
     applied: dict[int, list[float]] = {}
+    every = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    # (every message: a reader that drops the oldest would see the first zero ticks late)
     node.create_subscription(JointState, '/sim_bridge/applied_voltage', lambda m: applied.
                              __setitem__(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec,
-                                         list(m.effort)), 1000)
+                                         list(m.effort)), every)
     estop = node.create_client(Trigger, '/sim_bridge/estop')
     clear = node.create_client(Trigger, '/sim_bridge/clear_estop')
     ticks = []
@@ -103,23 +108,33 @@ def _estop_ticks(node, executor, trials: int) -> list[int]:
     return ticks
 
 
+@contextmanager
+def _client_node(name: str, domain: int) -> Iterator[tuple[Any, Any]]:
+    """An rclpy node of this process on ``domain`` and its executor, shut down after."""
+    import rclpy
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node(name, context=context)
+    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield node, executor
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+
+
 def _bare_latencies(domain: int, rate: float, seconds: float) -> list[float]:
     """The same load against a bare rclpy node that does nothing else (its own process)."""
     server = start(['-c', 'import rclpy, rclpy.node; rclpy.init(); n = rclpy.node.Node('
                     '"joint_pid_controller"); n.declare_parameter("k_p", [0.003]); '
                     'rclpy.spin(n)'], domain)
-    import rclpy
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node('bench_bare', context=context)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     try:
-        return _latencies(node, executor, '/joint_pid_controller/set_parameters', rate, seconds)
+        with _client_node('bench_bare', domain) as (node, executor):
+            return _latencies(node, executor, '/joint_pid_controller/set_parameters', rate,
+                              seconds)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
         stop([server])
 
 
@@ -143,27 +158,19 @@ def rows(quick: bool = False) -> list[Row]:
     rate, seconds, trials = 50.0, (2.0 if quick else 5.0), (5 if quick else 20)
     domain = 100 + os.getpid() % 40
     bare = _bare_latencies(domain + 1, rate, seconds)
-    import rclpy
     config = str(REPO / 'config' / 'pid_step.yaml')
     processes = [start(['-m', 'sim_bridge.node', '--ros-args', '--params-file', config], domain),
                  start(['-m', 'robot_control.nodes.joint_pid_controller', '--ros-args',
                         '--params-file', config], domain)]
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node('bench_services', context=context)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     try:
-        warm = time.monotonic() + 3.0  # the graph under way (discovery, the first ticks)
-        while time.monotonic() < warm:
-            executor.spin_once(timeout_sec=0.05)
-        ours = _latencies(node, executor, '/joint_pid_controller/set_parameters', rate,
-                          seconds)
-        ticks = _estop_ticks(node, executor, trials)
+        with _client_node('bench_services', domain) as (node, executor):
+            warm = time.monotonic() + 3.0  # the graph under way (discovery, the first ticks)
+            while time.monotonic() < warm:
+                executor.spin_once(timeout_sec=0.05)
+            ours = _latencies(node, executor, '/joint_pid_controller/set_parameters', rate,
+                              seconds)
+            ticks = _estop_ticks(node, executor, trials)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        context.try_shutdown()
         stop(processes)
     p99 = float(np.percentile(ours, 99))
     next_tick = sum(t == 1 for t in ticks)

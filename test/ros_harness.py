@@ -197,6 +197,15 @@ class RosGraph:
                             f'the tick at t={held:.6f}')
         return held
 
+    def call_paused(self, srv_type: Any, service: str, seen_by: 'Collector') -> float:
+        """Call ``service`` with the graph paused, then resume; the sim time it was called at
+        (paused, the last tick ``seen_by`` has is the graph's own time, not a lagging view
+        of it)."""
+        now = self.pause(seen_by=seen_by)
+        assert self.call(srv_type, service, srv_type.Request()).success
+        self.resume()
+        return now
+
     def resume(self) -> None:
         """Let sim_bridge run again."""
         from std_srvs.srv import SetBool

@@ -157,7 +157,8 @@ def test_a_killed_owner_is_noticed_within_a_second_and_a_refused_standby_never_t
     assert time.monotonic() - killed < 1.0
     ros_graph.spin_until(lambda: 'on standby' in ros_graph.log('sim_bridge'), 10,
                          'the standby to be refused again')
-    held = states.last_stamp()
+    held = ros_graph.pause(seen_by=states)  # the time the graph holds at, seen here too
+    ros_graph.resume()
     ros_graph.spin_for(1.0)  # nothing to wait for: the point is that nothing happens
     assert states.last_stamp() == held  # lockstep holds the robot: no step from a stale intent
     commands = Collector(ros_graph, JointState, '/motor_voltage', graph.KEEP_ALL)
@@ -192,16 +193,9 @@ def test_estop_freezes_the_integral_and_clear_gives_no_windup_kick(ros_graph):
     # e-stop just after the reference step, while the error is large: windup would be fast
     ros_graph.spin_until(lambda: state.last_stamp() > 0.12, 30, 'the step under way')
 
-    def while_paused(service: str) -> float:
-        """Call ``service`` with the graph paused; the sim time it was called at (paused, the
-        last state this process has is the graph's own time, not a lagging view of it)."""
-        now = ros_graph.pause(seen_by=state)
-        assert ros_graph.call(Trigger, service, Trigger.Request()).success
-        ros_graph.resume()
-        return now
-    start = while_paused('/sim_bridge/estop')
+    start = ros_graph.call_paused(Trigger, '/sim_bridge/estop', seen_by=state)
     ros_graph.spin_until(lambda: state.last_stamp() > start + 0.3, 20, '0.3 s of e-stop')
-    cleared = while_paused('/sim_bridge/clear_estop')
+    cleared = ros_graph.call_paused(Trigger, '/sim_bridge/clear_estop', seen_by=state)
     ros_graph.spin_until(lambda: state.last_stamp() > cleared + 0.1, 20, 'running again')
 
     def field(message, name):

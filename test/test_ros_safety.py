@@ -77,9 +77,10 @@ def test_kill_of_the_owner_beside_a_refused_node_holds_the_robot(ros_graph):
     ros_graph.stop(owner, signal.SIGKILL)
     ros_graph.spin_until(lambda: 'on standby' in ros_graph.log('sim_bridge'), 15,
                          'the refused node to stay on standby')
-    held = wrench.last_stamp()
+    held = ros_graph.pause(seen_by=wrench)  # the time the graph holds at, seen here too
+    ros_graph.resume()
     ros_graph.spin_for(1.0)  # nothing to wait for: the point is that nothing happens
-    assert wrench.last_stamp() <= held + 0.002  # no step from the refused node's reference
+    assert wrench.last_stamp() == held  # no step from the refused node's reference
     assert max(_force(m) for m in wrench.messages if stamp_of(m) > 1.2) <= contact * 1.02
 
 
@@ -89,15 +90,9 @@ def test_a_one_second_estop_under_the_adaptive_law_winds_nothing_up(ros_graph):
     ros_graph.start('robot_control.nodes.adaptive_controller',
                     *params('two_link_payload_adaptive.yaml'))
     ros_graph.spin_until(lambda: state.last_stamp() > 1.0, 60, '1 s of sim time')
-
-    def while_paused(service: str) -> float:
-        now = ros_graph.pause(seen_by=state)
-        assert ros_graph.call(Trigger, service, Trigger.Request()).success
-        ros_graph.resume()
-        return now
-    stopped = while_paused('/sim_bridge/estop')
+    stopped = ros_graph.call_paused(Trigger, '/sim_bridge/estop', seen_by=state)
     ros_graph.spin_until(lambda: state.last_stamp() > stopped + 1.0, 60, '1 s of e-stop')
-    cleared = while_paused('/sim_bridge/clear_estop')
+    cleared = ros_graph.call_paused(Trigger, '/sim_bridge/clear_estop', seen_by=state)
     ros_graph.spin_until(lambda: state.last_stamp() > cleared + 0.3, 60, '0.3 s after it')
     names = [n for n in state.messages[-1].name if n.startswith('theta_hat.')]
     during = [tuple(_field(m, n) for n in names) for m in state.messages
@@ -277,19 +272,16 @@ def test_an_estop_takes_effect_at_the_next_tick_and_a_burst_of_sets_is_answered(
     assert round((stamp_of(after[0]) - at) * 1e3) == 1  # the very next tick
     assert all(list(m.effort) == [0.0] for m in after)
     assert ros_graph.call(Trigger, '/sim_bridge/clear_estop', Trigger.Request()).success
-    # a burst of parameter sets while the graph runs at full rate: every one answered
-    # before the graph has run 4 s of sim (the executor ran one callback a round of 50 ms
-    # of wall time: 200 sets took 10 s, 20-30 s of sim)
+    # a burst of parameter sets while the graph runs at full rate: every one answered and
+    # applied in order, and the graph ran on meanwhile (latency: bench/bench_services.py)
     client = ros_graph.node.create_client(SetParameters, '/joint_pid_controller/set_parameters')
     ros_graph.spin_until(client.service_is_ready, 10, 'the parameter service')
     start = applied.last_stamp()
     futures = [client.call_async(SetParameters.Request(parameters=[
         Parameter('k_p', value=[0.0030 + 1e-6 * k]).to_parameter_msg()])) for k in range(200)]
-    ros_graph.spin_until(lambda: all(f.done() for f in futures) or
-                         applied.last_stamp() > start + 4.0, 120, 'the answers')
-    assert all(f.done() for f in futures), \
-        f'{sum(f.done() for f in futures)} of 200 answered within 4 s of sim'
+    ros_graph.spin_until(lambda: all(f.done() for f in futures), 60, 'the 200 answers')
     assert all(f.result().results[0].successful for f in futures)
+    assert applied.last_stamp() > start  # ticks flowed while the sets were answered
     assert ros_graph.get_parameter('joint_pid_controller', 'k_p') == \
         pytest.approx([0.0030 + 1e-6 * 199])
 

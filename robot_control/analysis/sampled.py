@@ -27,16 +27,31 @@ __all__ = [
 ]
 
 
+_ZOH_CACHE: dict[tuple[bytes, bytes, tuple[int, int], float], tuple[np.ndarray, np.ndarray]] = {}
+
+
 def zoh_discretize(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """(A_d, B_d) of x_{k+1} = A_d x_k + B_d u_k for u held over dt (exact, via expm)."""
+    """(A_d, B_d) of x_{k+1} = A_d x_k + B_d u_k for u held over dt (exact, via expm).
+
+    Kept per (A, B, dt): a gain check discretises the same plant every time (expm costs
+    ~3 ms, most of a parameter set's answer); the arrays returned are read-only."""
     A_ = _as_matrix(A, 'A')
     B_ = _as_matrix(B, 'B')
+    key = (A_.tobytes(), B_.tobytes(), (A_.shape[0], B_.shape[1]), float(dt))
+    cached = _ZOH_CACHE.get(key)
+    if cached is not None:
+        return cached
     n, m = A_.shape[0], B_.shape[1]
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A_
     block[:n, n:] = B_
     exp = scipy.linalg.expm(block * dt)
-    return exp[:n, :n], exp[:n, n:]
+    A_d, B_d = exp[:n, :n].copy(), exp[:n, n:].copy()
+    A_d.flags.writeable = B_d.flags.writeable = False
+    if len(_ZOH_CACHE) > 256:  # bounded: a sweep over plants
+        _ZOH_CACHE.clear()
+    _ZOH_CACHE[key] = (A_d, B_d)
+    return A_d, B_d
 
 
 def place_poles_discrete(A: ArrayLike, B: ArrayLike, poles: ArrayLike, dt: float

@@ -262,15 +262,24 @@ class TickLoop:
 
     def housekeeping(self) -> None:
         """Every executor callback ready now (timers, services, parameters), at most
-        HOUSEKEEPING_CALLBACKS of them."""
-        for _ in range(self.HOUSEKEEPING_CALLBACKS):
+        HOUSEKEEPING_CALLBACKS of them. One wait of the executor yields each ready entity
+        once -- one request of a service -- and then times out, so waits are repeated
+        while they find work."""
+        done = 0
+        while done < self.HOUSEKEEPING_CALLBACKS:
+            before = done
             try:
-                handler, _, _ = self.executor.wait_for_ready_callbacks(0.0)
-            except (TimeoutException, ShutdownException, ConditionReachedException):
+                while done < self.HOUSEKEEPING_CALLBACKS:
+                    handler, _, _ = self.executor.wait_for_ready_callbacks(0.0)
+                    handler()
+                    done += 1
+                    if handler.exception() is not None:
+                        raise handler.exception()
+            except TimeoutException:  # the wait's pass is over
+                if done == before:
+                    return
+            except (ShutdownException, ConditionReachedException):
                 return
-            handler()
-            if handler.exception() is not None:
-                raise handler.exception()
 
 
 def answer(service: Any) -> None:
