@@ -32,6 +32,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config/studies', glob('config/studies/*.yaml')),
         ('share/' + PACKAGE + '/config/rosbag2', glob('config/rosbag2/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
     ],
@@ -46,9 +47,12 @@ setup(
         'rosbags>=0.10',
         'PyYAML>=6',
         'matplotlib>=3.7',
+        'pyarrow>=14',
     ],
     extras_require={
-        'test': ['pytest>=7', 'pytest-xdist>=3', 'ruff>=0.5', 'mypy>=1.8'],
+        'test': ['pytest>=7', 'pytest-xdist>=3', 'ruff>=0.5', 'mypy>=1.8', 'ray>=2.9'],
+        # robot-control study --engine ray (a Ray cluster: local, or ray start --head / --address)
+        'ray': ['ray>=2.9'],
         # what a source-built ROS 2 Jazzy needs from this venv (ros2cli, launch), and colcon
         'ros': ['lark', 'packaging', 'psutil', 'argcomplete', 'colcon-common-extensions'],
         # bench/bench_planning.py compares the planners with OMPL's

@@ -5,6 +5,7 @@
     robot-control replay BAG.mcap --params CONFIG.yaml [--tolerance 1e-9]
     robot-control plan CONFIG.yaml [--planner P] [--goal Q...] [--plot OUT.png] [--run]
     robot-control plot BAG [--scenario CONFIG.yaml] [--output OUT.png]
+    robot-control study STUDY.yaml --out RESULTS.parquet | study show | study plot
 """
 
 from __future__ import annotations
@@ -220,6 +221,11 @@ def _params(args: argparse.Namespace) -> int:
     return 0
 
 
+def _study(args: argparse.Namespace) -> int:
+    from robot_control.study.cli import main as study_main
+    return study_main(args.arguments)
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='robot-control', description=__doc__.splitlines()[0])
@@ -274,6 +280,10 @@ def parser() -> argparse.ArgumentParser:
     recover_p.add_argument('bag', help='the damaged MCAP file (or ros2 bag directory)')
     recover_p.add_argument('output', help='the complete MCAP to write')
     recover_p.set_defaults(func=_bag_recover)
+    study_p = sub.add_parser('study', add_help=False, help='many runs: sweeps, Monte Carlo, '
+                             'robustness maps (robot-control study -h; docs/studies.md)')
+    study_p.add_argument('arguments', nargs=argparse.REMAINDER)
+    study_p.set_defaults(func=_study)
     return top
 
 
