@@ -229,8 +229,11 @@ class RayEngine:
                 ray.init(address='local', num_cpus=workers or os.cpu_count(),
                          include_dashboard=False, _node_ip_address='127.0.0.1',
                          log_to_driver=False, configure_logging=False)
-            else:
-                ray.init(address=address, log_to_driver=False, configure_logging=False)
+            else:  # (a cluster on a loopback address: this driver joins it there too)
+                host = address.removeprefix('ray://').rpartition(':')[0]
+                loopback = {'_node_ip_address': host} if host.startswith('127.') else {}
+                ray.init(address=address, log_to_driver=False, configure_logging=False,
+                         **loopback)
         except (ConnectionError, RuntimeError, ValueError) as error:
             raise ConfigError(f'--engine ray: cannot connect to {address or "a local cluster"}'
                               f': {str(error).splitlines()[0] if str(error) else error}'
