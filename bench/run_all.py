@@ -23,11 +23,12 @@ import bench_planning  # noqa: E402
 import bench_recording  # noqa: E402
 import bench_ros_lockstep  # noqa: E402
 import bench_services  # noqa: E402
+import bench_studies  # noqa: E402
 from table import Row, machine, markdown  # noqa: E402
 
 BENCHES = (bench_embedded_loop, bench_instructions, bench_controller_update, bench_multivariable,
            bench_impedance, bench_planning, bench_recording, bench_ros_lockstep,
-           bench_services)
+           bench_services, bench_studies)
 
 
 def main() -> None:

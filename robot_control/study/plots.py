@@ -56,6 +56,11 @@ def _cells(rows: list[dict[str, Any]], varied: list[str]
     return cells
 
 
+def _axis(value: Any) -> Any:
+    """A value as a plot axis reads it: a list (per joint, per axis) by its first entry."""
+    return value[0] if isinstance(value, (list, tuple)) and value else value
+
+
 def _hashable(value: Any) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
@@ -159,14 +164,14 @@ def _line(plt: Any, rows: list[dict[str, Any]], parameter: str, name: str,
     figure, axis = plt.subplots(figsize=(6.4, 4.0))
     for label in labels:
         mine = [r for r in rows if str(r['scenario']) == label]
-        xs = sorted({r[parameter] for r in mine if finite(r.get(parameter))})
-        stats = [_quantiles(_ok_values([r for r in mine if r[parameter] == x], name))
+        xs = sorted({_axis(r[parameter]) for r in mine if finite(_axis(r.get(parameter)))})
+        stats = [_quantiles(_ok_values([r for r in mine if _axis(r[parameter]) == x], name))
                  for x in xs]
         median = [s[0] for s in stats]
         line, = axis.plot(xs, median, marker='o', label=Path(label).stem)
         axis.fill_between(xs, [s[1] for s in stats], [s[2] for s in stats], alpha=0.25,
                           color=line.get_color())
-        bad = [(r[parameter], r['outcome']) for r in mine if r['outcome'] != 'ok']
+        bad = [(_axis(r[parameter]), r['outcome']) for r in mine if r['outcome'] != 'ok']
         for x, outcome in bad:
             axis.annotate(outcome[0].upper(), (x, 0), xycoords=('data', 'axes fraction'),
                           color=line.get_color(), fontsize=7)
@@ -189,13 +194,13 @@ def _edges(centers: list[float]) -> np.ndarray:
 
 def _heat_map(plt: Any, rows: list[dict[str, Any]], x_name: str, y_name: str, name: str,
               meta: dict[str, Any]) -> Any:
-    xs = sorted({r[x_name] for r in rows})
-    ys = sorted({r[y_name] for r in rows})
+    xs = sorted({_axis(r[x_name]) for r in rows})
+    ys = sorted({_axis(r[y_name]) for r in rows})
     grid = np.full((len(ys), len(xs)), np.nan)
     figure, axis = plt.subplots(figsize=(7.0, 5.4))
     for j, y in enumerate(ys):
         for i, x in enumerate(xs):
-            cell = [r for r in rows if r[x_name] == x and r[y_name] == y]
+            cell = [r for r in rows if _axis(r[x_name]) == x and _axis(r[y_name]) == y]
             grid[j, i] = _quantiles(_ok_values(cell, name))[0]
             worst = [r['outcome'] for r in cell if r['outcome'] != 'ok']
             if worst:
@@ -204,8 +209,8 @@ def _heat_map(plt: Any, rows: list[dict[str, Any]], x_name: str, y_name: str, na
     mesh = axis.pcolormesh(_edges(xs), _edges(ys), grid, shading='flat', cmap='viridis')
     figure.colorbar(mesh, ax=axis, label=f'{name} (median)')
     _pid_bounds(axis, x_name, y_name, xs, meta)
-    axis.set_xlabel(x_name)
-    axis.set_ylabel(y_name)
+    axis.set_xlabel(x_name + (' (first entry)' if isinstance(rows[0][x_name], list) else ''))
+    axis.set_ylabel(y_name + (' (first entry)' if isinstance(rows[0][y_name], list) else ''))
     axis.set_xlim(_edges(xs)[0], _edges(xs)[-1])
     axis.set_ylim(_edges(ys)[0], _edges(ys)[-1])
     figure.tight_layout()
