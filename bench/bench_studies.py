@@ -13,6 +13,7 @@ largest resident set of the study and its workers (ru_maxrss).
 from __future__ import annotations
 
 import importlib.util
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -70,27 +71,34 @@ def rows(quick: bool = False) -> list[Row]:
         for task in tasks:
             execute(task)
         single = time.perf_counter() - start
-        pool = _timed(PoolEngine(2), tasks)
+        engine = PoolEngine(2)
+        try:
+            engine.run(tasks[:2], lambda row: None)  # start the workers (once per study)
+            pool = _timed(engine, tasks)
+        finally:
+            engine.close()
         out.append(Row('study throughput', f'pool P=2 vs 2 x one process ({runs} runs of 2 s, '
-                       'pool start included)', f'{runs / pool:.2f} runs/s',
+                       'warm workers)', f'{runs / pool:.2f} runs/s',
                        f'{2 * runs / single:.2f} runs/s', single / (2 * pool), '>= 0.85'))
         # the engine's own cost: collector + metrics + the row written, against the bare run
         scenario = run_parameters(load_scenario(SCENARIO), controller=dict(tasks[1].controller),
                                   sim=dict(tasks[1].sim))
-        repeats = 3 if quick else 6
-        bare = min(_time(lambda: run(scenario, 2.0)) for _ in range(repeats))
+        repeats = 5 if quick else 15
         store = ResultStore(directory / 'cost.parquet', {'measure': study.measure()})
-        ours = []
-        for i in range(repeats):
+        bares, ours = [], []
+        for i in range(repeats):  # interleaved, so a slower spell of the machine hits both
+            bares.append(_time(lambda: run(scenario, 2.0)))
             begin = time.perf_counter()
             row = execute(tasks[1])
             store.add({**row, 'run_id': f'{row["run_id"]}-{i}'})
             ours.append(time.perf_counter() - begin)
         store.close()
-        cost = min(ours) - bare
+        bare = statistics.median(bares)
+        cost = statistics.median(ours) - bare
         out.append(Row('study engine cost per run', 'collector + metrics + row, 2 s PID run',
                        f'{1e3 * cost:.1f} ms ({100 * cost / bare:.1f} %)',
-                       f'{1e3 * bare:.0f} ms bare run', bare / min(ours), '<= 5 % of a run'))
+                       f'{1e3 * bare:.0f} ms bare run', bare / (bare + cost),
+                       '<= 5 % of a run'))
         if importlib.util.find_spec('ray') is not None:
             from robot_control.study.engine import RayEngine
             engine = RayEngine(2)

@@ -125,8 +125,11 @@ def test_a_killed_worker_costs_a_retry_not_a_row(reference, tmp_path):
             pid = engine.worker_pids()[0]
             os.kill(pid, signal.SIGKILL)
             killed.append(pid)
-    engine.run(study.tasks(), on_row)
-    store.close()
+    try:
+        engine.run(study.tasks(), on_row)
+    finally:
+        engine.close()
+        store.close()
     assert killed
     assert rows(tmp_path / 'killed.parquet') == table
 

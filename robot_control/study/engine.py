@@ -130,7 +130,9 @@ class PoolEngine:
         again: deque[tuple[Task, int]] = deque()
         inflight: dict[Future, tuple[Task, int]] = {}
         limit = 2 * self.workers
-        executor = self._executor = self._start()
+        if self._executor is None:  # (kept between calls: the workers stay warm)
+            self._executor = self._start()
+        executor = self._executor
 
         def refill() -> None:
             while len(inflight) < limit:
@@ -169,8 +171,9 @@ class PoolEngine:
                     executor.shutdown(wait=True, cancel_futures=True)
                     executor = self._executor = self._start()
                 refill()
-        finally:
+        except BaseException:  # Ctrl-C, or on_row raised: no run goes on without a row
             self.close()
+            raise
 
     def worker_pids(self) -> list[int]:
         """The pool's worker processes (tests kill one)."""
