@@ -223,7 +223,7 @@ def _params(args: argparse.Namespace) -> int:
 
 def _study(args: argparse.Namespace) -> int:
     from robot_control.study.cli import main as study_main
-    return study_main(args.arguments)
+    return study_main((['-h'] if args.study_help else []) + args.arguments)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -282,6 +282,7 @@ def parser() -> argparse.ArgumentParser:
     recover_p.set_defaults(func=_bag_recover)
     study_p = sub.add_parser('study', add_help=False, help='many runs: sweeps, Monte Carlo, '
                              'robustness maps (robot-control study -h; docs/studies.md)')
+    study_p.add_argument('-h', '--help', action='store_true', dest='study_help')
     study_p.add_argument('arguments', nargs=argparse.REMAINDER)
     study_p.set_defaults(func=_study)
     return top

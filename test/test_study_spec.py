@@ -119,3 +119,8 @@ def test_unreachable_ray_address_one_line(tmp_path, capsys):
 def test_load_study_raises_config_error(tmp_path):
     with pytest.raises(ConfigError, match='metrics: expected a non-empty list'):
         load_study(study_file(tmp_path, metrics=[]))
+
+
+def test_study_help(capsys):
+    assert main(['study', '-h']) == 0
+    assert 'robot-control study show' in capsys.readouterr().out
