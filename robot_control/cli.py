@@ -7,6 +7,7 @@
     robot-control plot BAG [--scenario CONFIG.yaml] [--output OUT.png]
     robot-control urdf ROBOT [-o FILE]
     robot-control video BAG [-o OUT.mp4|.gif|.png] [--params CONFIG.yaml] [--at S] [--size WxH]
+    robot-control study STUDY.yaml --out RESULTS.parquet | study show | study plot
 """
 
 from __future__ import annotations
@@ -333,8 +334,10 @@ def _urdf(args: argparse.Namespace) -> int:
     from sim_bridge.urdf import robot_urdf
     text = robot_urdf(args.robot)
     if args.output:
+        from robot_control.outputs import written
         _writable(Path(args.output), 'output')
-        Path(args.output).write_text(text)
+        with written(args.output) as target:  # (no partial file on a failure)
+            target.write_text(text)
     else:
         sys.stdout.write(text)
     return 0
@@ -346,7 +349,8 @@ def _video(args: argparse.Namespace) -> int:
     bag = Path(args.bag)
     output = Path(args.output) if args.output else bag.with_suffix('.mp4')
     inputs = [bag] + ([Path(args.params)] if args.params else [])
-    if any(output.resolve() == p.resolve() for p in inputs):
+    from robot_control.outputs import same_file
+    if any(same_file(output, p) for p in inputs):
         raise ConfigError(f'--output {output}: is an input; an input is never overwritten')
     _writable(output, 'output')
     width, _, height = args.size.partition('x')
@@ -355,6 +359,11 @@ def _video(args: argparse.Namespace) -> int:
     for line in render_bag(bag, output, args.params, args.at, int(width), int(height)).lines():
         print(line)
     return 0
+
+
+def _study(args: argparse.Namespace) -> int:
+    from robot_control.study.cli import main as study_main
+    return study_main((['-h'] if args.study_help else []) + args.arguments)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -432,6 +441,11 @@ def parser() -> argparse.ArgumentParser:
     recover_p.add_argument('--force', action='store_true',
                            help='replace OUTPUT if it exists (never one of the inputs)')
     recover_p.set_defaults(func=_bag_recover)
+    study_p = sub.add_parser('study', add_help=False, help='many runs: sweeps, Monte Carlo, '
+                             'robustness maps (robot-control study -h; docs/studies.md)')
+    study_p.add_argument('-h', '--help', action='store_true', dest='study_help')
+    study_p.add_argument('arguments', nargs=argparse.REMAINDER)
+    study_p.set_defaults(func=_study)
     return top
 
 
