@@ -4,7 +4,7 @@ first week with the newer nodes, measured from what the graph carries.
 | item | case | checked |
 |---|---|---|
 | 1 | kill -9 of the impedance owner beside a refused gravity_pd | held: no step, no force |
-| 2 | a 1 s e-stop under the adaptive law | theta_hat unchanged; no saturation at the clear |
+| 2 | a 1 s e-stop: adaptive, admittance, hybrid | nothing integrated moves; no saturation |
 | 3 | kill -9 and restart, ~/reset, in contact with the wall | believed force = acting force |
 | 4 | NaN / foreign-frame / unreachable / streamed pose targets | refused, counted; smooth |
 | 5 | stray finite and NaN /wrench, NaN /joint_states | the law's numbers unchanged |
@@ -84,23 +84,35 @@ def test_kill_of_the_owner_beside_a_refused_node_holds_the_robot(ros_graph):
     assert max(_force(m) for m in wrench.messages if stamp_of(m) > 1.2) <= contact * 1.02
 
 
-def test_a_one_second_estop_under_the_adaptive_law_winds_nothing_up(ros_graph):
-    state = Collector(ros_graph, JointState, '/adaptive_controller/state', KEEP_ALL)
-    ros_graph.start('sim_bridge.node', *params('two_link_payload_adaptive.yaml'))
-    ros_graph.start('robot_control.nodes.adaptive_controller',
-                    *params('two_link_payload_adaptive.yaml'))
+@pytest.mark.parametrize('config, node, held', [
+    ('two_link_payload_adaptive.yaml', 'adaptive_controller', 'theta_hat.'),
+    ('two_link_push_admittance.yaml', 'impedance_controller', 'admittance_offset.'),
+    ('two_link_table_hybrid.yaml', 'impedance_controller', None),
+])
+def test_a_one_second_estop_winds_nothing_up(ros_graph, config, node, held):
+    """The adaptive estimate and the admittance offset do not move during a 1 s e-stop, no
+    drive saturates at the clear, and the hybrid law's normal force on the table comes back
+    to F_d (a wound-up force integral left 0.47 N of 6.2, near lift-off)."""
+    state = Collector(ros_graph, JointState, f'/{node}/state', KEEP_ALL)
+    ros_graph.start('sim_bridge.node', *params(config))
+    ros_graph.start(f'robot_control.nodes.{node}', *params(config))
     ros_graph.spin_until(lambda: state.last_stamp() > 1.0, 60, '1 s of sim time')
     stopped = ros_graph.call_paused(Trigger, '/sim_bridge/estop', seen_by=state)
     ros_graph.spin_until(lambda: state.last_stamp() > stopped + 1.0, 60, '1 s of e-stop')
     cleared = ros_graph.call_paused(Trigger, '/sim_bridge/clear_estop', seen_by=state)
-    ros_graph.spin_until(lambda: state.last_stamp() > cleared + 0.3, 60, '0.3 s after it')
-    names = [n for n in state.messages[-1].name if n.startswith('theta_hat.')]
-    during = [tuple(_field(m, n) for n in names) for m in state.messages
-              if stopped <= stamp_of(m) <= cleared]
-    assert len(during) > 900 and len(set(during)) == 1, 'the estimate moved during the e-stop'
+    ros_graph.spin_until(lambda: state.last_stamp() > cleared + 0.6, 60, '0.6 s after it')
+    if held is not None:
+        names = [n for n in state.messages[-1].name if n.startswith(held)]
+        during = [tuple(_field(m, n) for n in names) for m in state.messages
+                  if stopped <= stamp_of(m) <= cleared]
+        assert len(during) > 900 and len(set(during)) == 1, f'{held}* moved during the e-stop'
     after = [m for m in state.messages if cleared < stamp_of(m) <= cleared + 0.3]
     saturated = [n for n in after[0].name if n.startswith('saturated.')]
     assert not any(_field(m, n) for m in after for n in saturated), 'saturated at the clear'
+    if held is None:  # F_d = 5 N down on the table, held again after the clear
+        late = [-_field(m, 'measured_wrench.2') for m in state.messages
+                if cleared + 0.4 < stamp_of(m) <= cleared + 0.6]
+        assert late and min(late) > 0.8 * 5.0 and max(late) < 1.2 * 5.0
 
 
 def test_restart_and_reset_in_contact_believe_the_force_that_acts(ros_graph):
