@@ -39,8 +39,8 @@ from robot_control import wire
 from robot_control.errors import CommandError
 from robot_control.model import description_to_json
 from robot_control.nodes.common import (DISCOVERY_SETTLE, LATEST, PUBLISHED, QUIET_PUBLISHER,
-                                        STREAM, changes_of, declare_table, node_names,
-                                        spin_node, validating)
+                                        STREAM, Diagnostics, changes_of, declare_table,
+                                        node_names, spin_node, validating)
 from sim_bridge.command_gate import ANSWER, REFUSE, CommandGate
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.plant import Plant
@@ -54,6 +54,24 @@ REALTIME_SWITCH_INTERVAL = 2e-4  # s: the longest the pacing thread waits for th
 # answer awaited out of the reader's queue.
 INBOX = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def _diagnostic_message(fields: dict[str, str], waiting_long: bool, overrunning: bool) -> str:
+    """What a person reads on /diagnostics: the first of fault, e-stop, stale command, a long
+    wait, refused commands, overruns; else running or paused."""
+    if fields['fault']:
+        return f'fault: {fields["fault"]} (call ~/reset)'
+    if fields['estop'] == 'true':
+        return 'e-stop latched: zero volts until ~/clear_estop'
+    if fields['stale'] == 'true':
+        return 'stale command: the watchdog holds zero volts'
+    if waiting_long:
+        return f'waiting {fields["waiting_s"]} s for {fields["waiting_for"]}'
+    if fields['refused']:
+        return f'refused commands ({fields["refused"]})'
+    if overrunning:
+        return f'{fields["overrun_percent"]} % of realtime ticks late'
+    return 'paused' if fields['paused'] == 'true' else f'running ({fields["mode"]})'
 
 
 class SimBridgeNode(Node):
@@ -80,6 +98,7 @@ class SimBridgeNode(Node):
                            if robot.has_ft_sensor else None)
         self.clock_pub = self.create_publisher(Clock, '/clock', PUBLISHED, **quiet)
         self.status_pub = self.create_publisher(DiagnosticStatus, '~/status', STREAM)
+        self.diagnostics = Diagnostics(self, hardware_id=self.plant.description.name)
         self.applied_pub = self.create_publisher(JointState, msgs.TOPIC_APPLIED_VOLTAGE,
                                                  PUBLISHED, **quiet)
         self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
@@ -381,9 +400,11 @@ class SimBridgeNode(Node):
             else DiagnosticStatus.OK
         if self.plant.fault:
             level = DiagnosticStatus.ERROR
-        self.status_pub.publish(DiagnosticStatus(
+        status = DiagnosticStatus(
             level=level, name='sim_bridge', message=self.plant.description.name,
-            values=[KeyValue(key=k, value=str(v)) for k, v in fields.items()]))
+            values=[KeyValue(key=k, value=str(v)) for k, v in fields.items()])
+        self.status_pub.publish(status)
+        self.diagnostics.publish(status, _diagnostic_message(fields, waiting_long, overrunning))
 
     def _waiting_fields(self, now: float) -> dict[str, str]:
         """What lockstep waits for ('a controller', 'the answer to t=...', a recorder that

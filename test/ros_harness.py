@@ -43,6 +43,15 @@ def status_fields(message: Any) -> dict[str, str]:
     return {kv.key: kv.value for kv in message.values} if message is not None else {}
 
 
+def diagnostic(collector: 'Collector', name: str) -> Any:
+    """The newest /diagnostics entry of the node ``name`` (e.g. '/sim_bridge'), or None."""
+    for array in reversed(collector.messages):
+        for entry in array.status:
+            if entry.name == name:
+                return entry
+    return None
+
+
 class Collector:
     """Keeps every message of a topic with its wall receive time (the test node's)."""
 

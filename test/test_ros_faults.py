@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG, HAVE_RCLPY
-from ros_harness import Collector, params, stamp_of, status_fields
+from ros_harness import Collector, diagnostic, params, stamp_of, status_fields
 
 pytestmark = pytest.mark.ros
 
 if HAVE_RCLPY:
-    from diagnostic_msgs.msg import DiagnosticStatus
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
@@ -101,6 +101,7 @@ def test_a_nan_measurement_holds_the_output_and_is_reported(ros_graph):
 
 def test_a_diverging_simulation_is_latched_on_status_with_zero_volts(ros_graph):
     status = Collector(ros_graph, DiagnosticStatus, '/sim_bridge/status', RELIABLE)
+    diagnostics = Collector(ros_graph, DiagnosticArray, '/diagnostics', RELIABLE)
     states = Collector(ros_graph, JointState, '/joint_states', RELIABLE)
     diverging = ('-p', 'physics_step:=0.001', '-p', 'flexible.stiffness:=100000.0')
     ros_graph.start('sim_bridge.node', *params('flexible_motor_pd.yaml'), *diverging)
@@ -109,6 +110,12 @@ def test_a_diverging_simulation_is_latched_on_status_with_zero_volts(ros_graph):
     ros_graph.spin_until(lambda: status_fields(status.last).get('fault'), 60, 'the fault')
     assert status.last.level == DiagnosticStatus.ERROR
     assert 'diverged at t=0.05' in status_fields(status.last)['fault']
+    # the same on /diagnostics, where rqt_robot_monitor and Foxglove look (issue 24)
+    entry = ros_graph.spin_until(lambda: (lambda e: e if e is not None and e.level ==
+                                          DiagnosticStatus.ERROR else None)(
+        diagnostic(diagnostics, '/sim_bridge')), 10, 'the fault on /diagnostics')
+    assert entry.message.startswith('fault: the simulation diverged') and \
+        entry.hardware_id == 'flexible_joint'
     stamps = [stamp_of(m) for m in states.messages]
     assert stamps == sorted(stamps) and stamps[-1] > 0.04  # no silent reset to t = 0
     count = len(states.messages)

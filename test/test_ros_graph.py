@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG, HAVE_RCLPY
-from ros_harness import Collector, params, stamp_of, status_fields
+from ros_harness import Collector, diagnostic, params, stamp_of, status_fields
 
 pytestmark = pytest.mark.ros
 
 if HAVE_RCLPY:
-    from diagnostic_msgs.msg import DiagnosticStatus
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from std_srvs.srv import SetBool, Trigger
@@ -160,6 +160,7 @@ def test_realtime_rate_and_watchdog_when_the_controller_dies(ros_graph):
     applied = Collector(ros_graph, JointState, '/sim_bridge/applied_voltage', KEEP_ALL)
     commands = Collector(ros_graph, JointState, '/motor_voltage', KEEP_ALL)
     status = Collector(ros_graph, DiagnosticStatus, '/sim_bridge/status')
+    diagnostics = Collector(ros_graph, DiagnosticArray, '/diagnostics')
     controller = ros_graph.start('robot_control.nodes.joint_pid_controller',
                                  *params('pid_step.yaml'), '-p', 'reference.amplitude:=[1.0]',
                                  label='controller')
@@ -177,6 +178,12 @@ def test_realtime_rate_and_watchdog_when_the_controller_dies(ros_graph):
     assert zero_from - last_command <= 0.1 + 0.004 + 1e-9
     ros_graph.spin_until(lambda: status.messages and
                          status_fields(status.messages[-1])['stale'] == 'true', 3, 'stale')
+    # /diagnostics: the controller said OK while it controlled; now sim_bridge says WARN
+    assert diagnostic(diagnostics, '/joint_pid_controller').level == DiagnosticStatus.OK
+    stale = ros_graph.spin_until(lambda: (lambda e: e if e is not None and e.level ==
+                                          DiagnosticStatus.WARN else None)(
+        diagnostic(diagnostics, '/sim_bridge')), 5, 'WARN on /diagnostics')
+    assert stale.message.startswith('stale command')
     assert 'watchdog: no command' in ros_graph.log('sim_bridge')
     _paces_in_real_time(ros_graph, states, status, period=0.004)  # on, at zero volts
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'),

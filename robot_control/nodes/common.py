@@ -82,6 +82,31 @@ QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
 QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
+class Diagnostics:
+    """``/diagnostics`` (diagnostic_msgs/DiagnosticArray), the convention diagnostic_updater
+    follows and rqt_robot_monitor and Foxglove read: a node's status, published beside its
+    own ``~/status`` whenever that is."""
+
+    TOPIC = '/diagnostics'
+
+    def __init__(self, node: Node, hardware_id: str = '') -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.node, self.hardware_id = node, hardware_id
+        self._array = DiagnosticArray
+        self.publisher = node.create_publisher(DiagnosticArray, self.TOPIC, 10)
+
+    def publish(self, status: Any, message: str | None = None) -> None:
+        """``status`` (a DiagnosticStatus) as the node's entry, named by the node's fully
+        qualified name; ``message``: the line a person reads, where ~/status says less."""
+        from diagnostic_msgs.msg import DiagnosticStatus
+        entry = DiagnosticStatus(level=status.level, name=self.node.get_fully_qualified_name(),
+                                 message=status.message if message is None else message,
+                                 hardware_id=self.hardware_id, values=status.values)
+        array = self._array(status=[entry])
+        array.header.stamp = self.node.get_clock().now().to_msg()
+        self.publisher.publish(array)
+
+
 def node_names(infos: list[Any]) -> set[str]:
     """Fully qualified node names of a topic's endpoints (get_publishers_info_by_topic)."""
     return {(i.node_namespace.rstrip('/') + '/' + i.node_name) for i in infos}

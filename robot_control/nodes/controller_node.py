@@ -38,6 +38,7 @@ from robot_control.controllers.base import Controller
 from robot_control.errors import ConfigError, GainError
 from robot_control.model import RobotDescription, description_from_json
 from robot_control.nodes.common import (COMMANDS, DISCOVERY_SETTLE, LATEST, PUBLISHED,
+                                        Diagnostics,
                                         QUIET_PUBLISHER, QUIET_SUBSCRIPTION, STREAM, changes_of,
                                         declare_table, node_names, spin_node, validating)
 from robot_control.signals import ReferenceSample
@@ -75,6 +76,7 @@ class ControllerNode(Node):
                                                  **quiet)
         # latched: the newest status, sent at once on every gain change and fault transition
         self.status_pub = self.create_publisher(DiagnosticStatus, '~/status', LATEST)
+        self.diagnostics = Diagnostics(self)
         self._fault = ''
         self.create_subscription(String, '/robot_description', self._on_description, LATEST)
         self.create_subscription(JointTrajectory, '~/reference', self._on_reference, STREAM)
@@ -213,9 +215,11 @@ class ControllerNode(Node):
                 if self.assembler.contested_ticks else 'not controlling')
         else:
             level, message = DiagnosticStatus.OK, 'controlling'
-        self.status_pub.publish(DiagnosticStatus(
-            level=level, name=self.get_name(), message=message,
-            values=[KeyValue(key=k, value=v) for k, v in fields.items()]))
+        status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
+                                  values=[KeyValue(key=k, value=v) for k, v in fields.items()])
+        self.status_pub.publish(status)
+        self.diagnostics.hardware_id = fields['robot']
+        self.diagnostics.publish(status)
 
     # -- inputs --------------------------------------------------------------------------
     def _on_description(self, message: String) -> None:
