@@ -294,30 +294,38 @@ def steady_state_error(run: RunRecord) -> Value:
                         lambda v: max(v, key=abs))
 
 
+def _peak(values: np.ndarray) -> Value:
+    """Largest |value| over ticks and motors (None without ticks)."""
+    return float(np.max(np.abs(values))) if values.size else None
+
+
+def _largest_rms(values: np.ndarray) -> Value:
+    """The RMS over the ticks of the motor whose RMS is largest (None without ticks)."""
+    return float(np.max(np.sqrt(np.mean(values**2, axis=0)))) if values.size else None
+
+
 @metric('peak_voltage', 'V', 'largest |V| commanded, over the motors')
 def peak_voltage(run: RunRecord) -> Value:
     """Largest |commanded voltage|."""
-    return float(np.max(np.abs(run.command))) if run.command.size else None
+    return _peak(run.command)
 
 
 @metric('rms_voltage', 'V', 'RMS commanded voltage (largest of the motors)')
 def rms_voltage(run: RunRecord) -> Value:
     """RMS commanded voltage, the largest motor's."""
-    return float(np.max(np.sqrt(np.mean(run.command**2, axis=0)))) if run.command.size \
-        else None
+    return _largest_rms(run.command)
 
 
 @metric('peak_current', 'A', 'largest |measured current|, over the motors')
 def peak_current(run: RunRecord) -> Value:
     """Largest |measured motor current|."""
-    return float(np.max(np.abs(run.current))) if run.current.size else None
+    return _peak(run.current)
 
 
 @metric('rms_current', 'A', 'RMS measured current (largest of the motors)')
 def rms_current(run: RunRecord) -> Value:
     """RMS measured current, the largest motor's."""
-    return float(np.max(np.sqrt(np.mean(run.current**2, axis=0)))) if run.current.size \
-        else None
+    return _largest_rms(run.current)
 
 
 @metric('saturation', '', 'share of ticks with a motor at its voltage limit')
