@@ -359,16 +359,14 @@ class SimBridgeNode(Node):
         while not self._stop.is_set():
             next_tick += self.period
             with self.lock:
-                if self.paused:
-                    pass
-                elif self.gate.answered_ns is None:  # no controller has answered yet (start,
-                    # reset): the plant holds still and offers the measurement, as lockstep
+                if not self.paused and self.gate.answered_ns is not None:
+                    self._advance()
+                elif not self.paused:  # no controller has answered yet (start, reset): the
+                    # plant holds still and offers the measurement, as lockstep does
                     if not self.started:
                         self._publish_measurement()
                     elif self.supervisor.waited(time.monotonic()) > REOFFER_AFTER:
                         self._reoffer()
-                else:
-                    self._advance()
             lateness = time.monotonic() - next_tick
             self.supervisor.tick(lateness)
             if lateness > self.period:  # overrun: do not try to catch up

@@ -131,6 +131,7 @@ class ImpedanceController(ModelBasedController):
         if not robot.has_ft_sensor:
             raise ConfigError(f'impedance_controller: robot {robot.name!r} has no F/T sensor '
                               '(ft_site)')
+        self.started = False  # the first tick came (tare_at_start): not undone by a reset
         super().__init__(robot, parameters)
 
     # -- gains ---------------------------------------------------------------------------
@@ -231,8 +232,6 @@ class ImpedanceController(ModelBasedController):
         self.force_integral = np.zeros(self.rows)
         self.tare_refused = ''  # why tare_at_start did not tare ('' when it did or was off)
         self.tared: np.ndarray | None = None  # a new bias for wrench.offset, once
-        if not hasattr(self, 'started'):
-            self.started = False
 
     def tare(self) -> None:
         """Zero the F/T reading at the next tick (its bias is ``tared`` after that tick)."""

@@ -10,6 +10,7 @@ from contextlib import ExitStack
 from typing import Any, Callable, Mapping
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.executors import (ConditionReachedException, ExternalShutdownException,
@@ -90,19 +91,16 @@ class Diagnostics:
     TOPIC = '/diagnostics'
 
     def __init__(self, node: Node, hardware_id: str = '') -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
         self.node, self.hardware_id = node, hardware_id
-        self._array = DiagnosticArray
         self.publisher = node.create_publisher(DiagnosticArray, self.TOPIC, 10)
 
-    def publish(self, status: Any, message: str | None = None) -> None:
-        """``status`` (a DiagnosticStatus) as the node's entry, named by the node's fully
-        qualified name; ``message``: the line a person reads, where ~/status says less."""
-        from diagnostic_msgs.msg import DiagnosticStatus
+    def publish(self, status: DiagnosticStatus, message: str | None = None) -> None:
+        """``status`` as the node's entry, named by the node's fully qualified name;
+        ``message``: the line a person reads, where ~/status says less."""
         entry = DiagnosticStatus(level=status.level, name=self.node.get_fully_qualified_name(),
                                  message=status.message if message is None else message,
                                  hardware_id=self.hardware_id, values=status.values)
-        array = self._array(status=[entry])
+        array = DiagnosticArray(status=[entry])
         array.header.stamp = self.node.get_clock().now().to_msg()
         self.publisher.publish(array)
 

@@ -206,15 +206,16 @@ class ControllerNode(Node):
         if broken or fields['fault'].endswith('zero volts'):
             level = DiagnosticStatus.ERROR
             message = fields['fault'] or 'the law output a non-finite command'
-        elif fields['fault'] or controller is None or warning or self.last_refusal or \
-                self.foreign or self.assembler.contested_ticks:
-            level = DiagnosticStatus.WARN
-            message = fields['fault'] or warning or self.last_refusal or (
-                'measurements not from the plant dropped: ' + fields['foreign_measurements']
-                if self.foreign else f'{self.assembler.contested_ticks} contested ticks held'
-                if self.assembler.contested_ticks else 'not controlling')
-        else:
-            level, message = DiagnosticStatus.OK, 'controlling'
+        else:  # the first that holds, in this order, is the WARN's message
+            contested = self.assembler.contested_ticks
+            message = next((text for text in (
+                fields['fault'], warning, self.last_refusal,
+                self.foreign and 'measurements not from the plant dropped: '
+                + fields['foreign_measurements'],
+                contested and f'{contested} contested ticks held',
+                controller is None and 'not controlling') if text), '')
+            level = DiagnosticStatus.WARN if message else DiagnosticStatus.OK
+            message = message or 'controlling'
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
                                   values=[KeyValue(key=k, value=v) for k, v in fields.items()])
         self.status_pub.publish(status)
