@@ -1,4 +1,4 @@
-"""Every benchmark in one run, one table of ratios against the bare libraries (README's).
+"""Every benchmark in one run, one table of ratios against the bare libraries (docs/benchmarks.md).
 
     bench/run [--quick]
 

@@ -386,7 +386,7 @@ def parser() -> argparse.ArgumentParser:
     analyze_p.add_argument('--zeta', type=float, help=f'... and this zeta (default '
                            f'{DESIGN_ZETA:g})')
     analyze_p.set_defaults(func=_analyze)
-    params_p = sub.add_parser('params', help='every node parameter (markdown, as in README)')
+    params_p = sub.add_parser('params', help='every node parameter (docs/parameters.md)')
     params_p.set_defaults(func=_params)
     replay_p = sub.add_parser('replay', help='feed a bag through a controller, no simulator, '
                               'and compare its commands with the recorded ones')

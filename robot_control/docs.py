@@ -1,4 +1,4 @@
-"""Documentation generated from the declarations, so the README cannot drift from the code."""
+"""Documentation generated from the declarations, so the docs cannot drift from the code."""
 
 from __future__ import annotations
 
@@ -20,18 +20,18 @@ def parameter_table(params: ParamTable, skip_prefix: str | None = None) -> str:
 
 
 def all_parameter_tables() -> str:
-    """Every node's parameters, as the README shows them."""
+    """Every node's parameters, as docs/parameters.md shows them."""
     from robot_control.bag import RECORDER_PARAMETERS
     from robot_control.controllers import CONTROLLERS
     from robot_control.params import table
     from robot_control.planning.request import PLANNER_PARAMETERS
     from robot_control.references import REFERENCE_PARAMETERS
     from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
-    parts = ['#### sim_bridge', '', parameter_table(SIM_BRIDGE_PARAMETERS), '']
+    parts = ['## sim_bridge', '', parameter_table(SIM_BRIDGE_PARAMETERS), '']
     for name, cls in CONTROLLERS.items():
-        parts += [f'#### {name}', '', parameter_table(cls.PARAMETERS, 'reference.'), '']
-    parts += ['#### reference.* (every controller: the built-in signal; a JointTrajectory on '
+        parts += [f'## {name}', '', parameter_table(cls.PARAMETERS, 'reference.'), '']
+    parts += ['## reference.* (every controller: the built-in signal; a JointTrajectory on '
               '`~/reference` replaces it)', '', parameter_table(table(REFERENCE_PARAMETERS)),
-              '', '#### recorder', '', parameter_table(RECORDER_PARAMETERS), '',
-              '#### planner', '', parameter_table(PLANNER_PARAMETERS)]
+              '', '## recorder', '', parameter_table(RECORDER_PARAMETERS), '',
+              '## planner', '', parameter_table(PLANNER_PARAMETERS)]
     return '\n'.join(parts)

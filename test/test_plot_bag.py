@@ -247,8 +247,9 @@ def test_bad_arguments_exit_2(runner_bag, tmp_path, capsys):
 @pytest.mark.ros
 @pytest.mark.rosbag2
 def test_a_ros2_bag_record_directory_plots_like_the_embedded_run(ros_graph, tmp_path):
-    """pid_step on the ROS graph, recorded by ``ros2 bag record -s mcap`` (the README's
-    recipe: deep queues, the graph paused until rosbag2 subscribed), 0.3 s of sim time."""
+    """pid_step on the ROS graph, recorded by ``ros2 bag record -s mcap`` (the recipe of
+    docs/ros_interface.md: deep queues, the graph paused until rosbag2 subscribed), 0.3 s of
+    sim time."""
     from sensor_msgs.msg import JointState
     from std_srvs.srv import SetBool
 

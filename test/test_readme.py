@@ -1,17 +1,36 @@
-"""The README stays true: its parameter tables are the ones the code declares."""
+"""The README and docs/ stay true: the parameter tables are the ones the code declares, every
+scenario is described, every page the README links exists, and the README stays a front page."""
+
+import re
 
 from conftest import REPO
 
 from robot_control.docs import all_parameter_tables
 
 
-def test_readme_parameter_tables_match_the_declarations():
-    readme = (REPO / 'README.md').read_text()
-    assert all_parameter_tables() in readme, 'run: robot-control params, paste into README.md'
+def test_parameter_page_matches_the_declarations():
+    page = (REPO / 'docs' / 'parameters.md').read_text()
+    assert all_parameter_tables() in page, (
+        'regenerate: replace the tables of docs/parameters.md with `robot-control params`')
 
 
-def test_readme_names_both_commands_and_every_scenario():
+def test_readme_names_both_commands_and_docs_name_every_scenario():
     readme = (REPO / 'README.md').read_text()
     assert 'scripts/demo' in readme and 'scripts/test' in readme
+    scenarios = (REPO / 'docs' / 'scenarios.md').read_text()
     for config in sorted((REPO / 'config').glob('*.yaml')):
-        assert config.name in readme, config.name
+        assert config.name in scenarios, config.name
+
+
+def test_every_local_link_of_the_readme_and_docs_exists():
+    pages = [REPO / 'README.md', *sorted((REPO / 'docs').glob('*.md'))]
+    for page in pages:
+        for target in re.findall(r'\]\(([^)#\s]+)(?:#[^)]*)?\)', page.read_text()):
+            if '://' in target:
+                continue
+            assert (page.parent / target).exists(), f'{page.name} links to missing {target}'
+
+
+def test_readme_is_a_front_page():
+    lines = (REPO / 'README.md').read_text().splitlines()
+    assert len(lines) <= 200, f'README.md has {len(lines)} lines: move detail to docs/'

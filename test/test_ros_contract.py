@@ -68,7 +68,7 @@ def test_bags_recorded_from_the_graph_replay_exactly(ros_graph, tmp_path, record
                                   '-p', 'use_sim_time:=true', '-p',
                                   f'topics:=[{",".join(repr(t) for t in topics)}]')
         ros_graph.wait_for_node('recorder')
-    else:  # the recipe of the README: deep queues, and the graph paused until it listens
+    else:  # docs/ros_interface.md's recipe: deep queues, and the graph paused until it listens
         bag = tmp_path / 'rb'  # the directory, as ros2 bag record writes it
         process = ros_graph.record_bag(topics, bag)
     states = Collector(ros_graph, JointState, '/joint_states', graph.KEEP_ALL)
