@@ -35,16 +35,16 @@ import heapq
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from robot_control import messages as msgs
 from robot_control.bag import BagContents, BagMessage, CorruptChunk, bag_topics, iter_bag
-from robot_control.controllers import CONTROLLERS, Controller
+from robot_control.controllers import Controller
 from robot_control.errors import BagError, ConfigError
 from robot_control.model import RobotDescription
-from robot_control.scenario import Scenario, load_scenario
+from robot_control.scenario import Scenario, controller_class, load_scenario
 from robot_control.signals import Measurement, ReferenceSample
 
 DEFAULT_TOLERANCE = 1e-9
@@ -397,25 +397,70 @@ def _abs_difference(replayed: np.ndarray, recorded: np.ndarray) -> np.ndarray:
     return difference
 
 
-def replay(bag_path: str | Path, scenario: Scenario | str | Path,
-           tolerance: float = DEFAULT_TOLERANCE) -> ReplayReport:
+@dataclass(frozen=True)
+class ReplayedTick:
+    """One replayed tick, as ``replay``'s ``on_tick`` observer sees it: ``index`` counts
+    replayed ticks, ``time`` is its stamp [s], ``recorded`` and ``replayed`` the motor
+    voltages, ``messages`` the bag's messages of the tick by topic (every topic replay
+    streamed, ``also`` included) and ``controller`` the law right after its update."""
+
+    index: int
+    time: float
+    recorded: np.ndarray
+    replayed: np.ndarray
+    messages: Mapping[str, BagMessage]
+    controller: Controller
+
+
+def build_controller(scenario: Scenario, controller: type[Controller] | None = None
+                     ) -> Controller:
+    """The controller ``scenario`` configures, of ``controller`` (a subclass of the class its
+    section names: a user's own law) when given, for the robot the plant would build."""
+    return controller_class(scenario, controller)(robot_description(scenario),
+                                                  scenario.controller)
+
+
+def replay(bag_path: str | Path, scenario: Scenario | str | Path | None,
+           tolerance: float = DEFAULT_TOLERANCE, *,
+           controller: Controller | type[Controller] | None = None,
+           on_tick: Callable[[ReplayedTick], None] | None = None,
+           also: Sequence[str] = ()) -> ReplayReport:
     """Replay ``bag_path`` through the controller ``scenario`` configures; compare its commands.
 
     ``scenario`` is a Scenario or the path of a parameter file. Raises BagError when the bag
     cannot be read or lacks a topic replay needs, ConfigError/GainError for a bad parameter file.
+
+    ``controller``: a Controller subclass (built from the scenario's controller section
+    instead of the registered class) or a controller already built -- then ``scenario`` may be
+    None: its robot description says the robot and the control period; it is ``reset()``
+    first. ``on_tick`` is called with every replayed tick (``ReplayedTick``); ``also`` names
+    more topics to stream with each tick (e.g. the controller's ``~/state``), which then,
+    like the others, must be in every tick.
     """
-    if not isinstance(scenario, Scenario):
+    if scenario is not None and not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     if not (isinstance(tolerance, (int, float)) and tolerance >= 0.0):
         raise ConfigError(f'tolerance={tolerance!r} must be a number >= 0')
     path = Path(bag_path)
-    robot = robot_description(scenario)
-    period = float(sim_parameters(scenario)['control_period'])
-    controller: Controller = CONTROLLERS[scenario.controller_name](robot, scenario.controller)
+    if isinstance(controller, Controller):
+        law: Controller = controller
+        if scenario is not None and scenario.controller_name != law.NODE_NAME:
+            raise ConfigError(f'{scenario.path or "the parameter file"} configures '
+                              f'{scenario.controller_name}, the controller given runs as '
+                              f'{law.NODE_NAME}')
+        law.reset()
+        robot, period, name = law.robot, float(law.robot.control_period), law.NODE_NAME
+    elif scenario is None:
+        raise ConfigError('replay needs a parameter file (or Scenario), or a controller '
+                          'already built')
+    else:
+        law = build_controller(scenario, controller)
+        robot, name = law.robot, scenario.controller_name
+        period = float(sim_parameters(scenario)['control_period'])
     counts_by_topic = bag_topics(path)
     present = sorted(t for t, n in counts_by_topic.items() if n)
 
-    desired_topic = msgs.desired_topic(scenario.controller_name)
+    desired_topic = msgs.desired_topic(name)
     required = (msgs.TOPIC_JOINT_STATES, desired_topic, msgs.TOPIC_MOTOR_VOLTAGE)
     missing = [t for t in required if t not in present]
     if missing:
@@ -423,17 +468,23 @@ def replay(bag_path: str | Path, scenario: Scenario | str | Path,
         for _ in iter_bag(path, probe) if not present else ():
             pass
         raise _missing_topics_error(path, present, probe.problem if probe.truncated else '',
-                                    missing, scenario.controller_name)
+                                    missing, name)
+    absent = [t for t in also if t not in present]
+    if absent:
+        raise BagError(f'{path}: no messages on {", ".join(absent)} to compare; the bag '
+                       f'holds {", ".join(present)}')
     optional = (msgs.TOPIC_APPLIED_VOLTAGE,) + ((msgs.TOPIC_WRENCH,) if robot.has_ft_sensor
                                                 else ())
-    topics = required + tuple(t for t in optional if t in present)
-    return _replay_stream(path, scenario, robot, period, controller, topics, present,
-                          tolerance)
+    topics = required + tuple(t for t in optional if t in present) + \
+        tuple(t for t in also if t not in required + optional)
+    return _replay_stream(path, name, robot, period, law, topics, present, tolerance,
+                          on_tick)
 
 
-def _replay_stream(path: Path, scenario: Scenario, robot: RobotDescription, period: float,
+def _replay_stream(path: Path, name: str, robot: RobotDescription, period: float,
                    controller: Controller, topics: Sequence[str], present: Sequence[str],
-                   tolerance: float) -> ReplayReport:
+                   tolerance: float, on_tick: Callable[[ReplayedTick], None] | None
+                   ) -> ReplayReport:
     """The replay proper: the bag streamed once, each tick replayed as soon as it is
     complete and in order, and forgotten."""
     desired_topic = topics[1]
@@ -469,7 +520,7 @@ def _replay_stream(path: Path, scenario: Scenario, robot: RobotDescription, peri
             state.irregular += 1
         command = np.asarray(controller.step(measurement, reference, dt), dtype=float)
         if command.shape != recorded.shape:
-            raise BagError(f'{path}: {scenario.controller_name} commands {command.size} motors, '
+            raise BagError(f'{path}: {name} commands {command.size} motors, '
                            f'the bag records {recorded.size}')
         difference = _abs_difference(command, recorded)
         channel = int(np.argmax(difference))
@@ -479,6 +530,9 @@ def _replay_stream(path: Path, scenario: Scenario, robot: RobotDescription, peri
                 msgs.TOPIC_MOTOR_VOLTAGE, float(difference[channel]), state.ticks,
                 measurement.time, motor_names[channel], float(recorded[channel]),
                 float(command[channel]))
+        if on_tick is not None:
+            on_tick(ReplayedTick(state.ticks, measurement.time, recorded, command, group,
+                                 controller))
         state.last_command = recorded
         state.previous = stamp_ns
         state.ticks += 1
@@ -506,7 +560,7 @@ def _replay_stream(path: Path, scenario: Scenario, robot: RobotDescription, peri
     def nonzero(values: Mapping[str, int]) -> dict[str, int]:
         return {t: n for t, n in values.items() if n}
     return ReplayReport(
-        bag=path, controller=scenario.controller_name, tolerance=float(tolerance), ticks=ticks,
+        bag=path, controller=name, tolerance=float(tolerance), ticks=ticks,
         differences={worst.topic: worst} if worst is not None else {},
         missing_topics=tuple(t for t in optional if t not in topics),
         present_topics=tuple(present), skipped=nonzero(counts.skipped),

@@ -16,9 +16,9 @@ import numpy as np
 
 from robot_control import messages as msgs
 from robot_control.bag_blocks import TickBagProcess, start_writer_process
-from robot_control.controllers import CONTROLLERS, Controller
+from robot_control.controllers import Controller
 from robot_control.errors import CommandError
-from robot_control.scenario import Scenario
+from robot_control.scenario import Scenario, controller_class
 from robot_control.signals import Measurement, ReferenceSample
 
 
@@ -185,18 +185,21 @@ def _all_float64(state: Any, command: Any) -> bool:
     return getattr(command, 'dtype', None) is _FLOAT64
 
 
-def build(scenario: Scenario, edit: Callable | None = None) -> tuple[Any, Controller]:
-    """Plant and controller of a scenario."""
+def build(scenario: Scenario, edit: Callable | None = None,
+          controller: type[Controller] | None = None) -> tuple[Any, Controller]:
+    """Plant and controller of a scenario; ``controller``: a subclass of the class the
+    scenario's section names (a user's own law) to build instead of it."""
     from sim_bridge.plant import Plant
+    cls = controller_class(scenario, controller)
     plant = Plant(scenario.sim, edit)
-    controller = CONTROLLERS[scenario.controller_name](plant.description, scenario.controller)
-    return plant, controller
+    return plant, cls(plant.description, scenario.controller)
 
 
 def run(scenario: Scenario, duration: float, record: str | Path | None = None,
         edit: Callable | None = None,
         on_tick: Callable[[Any, Controller, int], None] | None = None,
-        max_log_rows: int | None = None, trajectory: Any = None) -> RunLog:
+        max_log_rows: int | None = None, trajectory: Any = None,
+        controller_class: type[Controller] | None = None) -> RunLog:
     """Run ``duration`` seconds of sim time; ``on_tick(plant, controller, k)`` may intervene
     (a state it writes into the plant's MjData by hand: ``plant.reset_sensors()`` after it, so
     that the next measurement is checked -- the plant vouches only for states MuJoCo stepped).
@@ -205,10 +208,13 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     controller's built-in reference, as a JointTrajectory on its ``~/reference`` does over ROS.
 
     The log keeps every tick, or with ``max_log_rows`` every k-th so that memory stays flat on
-    a long run (the bag, when recorded, keeps every tick)."""
+    a long run (the bag, when recorded, keeps every tick).
+
+    ``controller_class``: a subclass of the registered class of the scenario's controller (a
+    user's own law) to run instead of it (``build``)."""
     if record:
         start_writer_process()  # (its start overlaps building the plant)
-    plant, controller = build(scenario, edit)
+    plant, controller = build(scenario, edit, controller_class)
     robot = plant.description
     dt = plant.parameters['control_period']
     ticks = int(round(duration / dt))

@@ -166,3 +166,23 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ConfigError(f'{path}:{line} malformed YAML: {getattr(error, "problem", error)}'
                           ) from None
     return parse_scenario(document, str(path), path)
+
+
+def controller_class(scenario: Scenario, controller: type | None = None) -> type:
+    """The class to build the scenario's controller from: the one registered under its
+    section's name, or ``controller`` -- a subclass of it (a user's own law, which keeps its
+    base's node name, parameters section and topics); ConfigError for anything else."""
+    from robot_control.controllers import CONTROLLERS
+    base = CONTROLLERS[scenario.controller_name]
+    if controller is None:
+        return base
+    if not (isinstance(controller, type) and issubclass(controller, base)):
+        raise ConfigError(f'{scenario.path or "the parameter file"} configures '
+                          f'{scenario.controller_name} ({base.__name__}): the controller to '
+                          f'build from it must be {base.__name__} or a subclass of it, got '
+                          f'{controller!r}')
+    if controller.NODE_NAME != base.NODE_NAME:
+        raise ConfigError(f'{controller.__name__}.NODE_NAME is {controller.NODE_NAME!r}: a '
+                          f'subclass of {base.__name__} runs as {base.NODE_NAME} (the section, '
+                          'node and topic names of its parameter file)')
+    return controller
