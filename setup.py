@@ -66,5 +66,7 @@ setup(
     maintainer_email='robot-control@example.com',
     description='Robot control course as software: MuJoCo DC-motor plant and ROS 2 controllers',
     license='Apache-2.0',
-    entry_points={'console_scripts': ['robot-control = robot_control.cli:main'] + NODES},
+    entry_points={'console_scripts': ['robot-control = robot_control.cli:main'] + NODES,
+                  # off unless a run names it: pytest -p robot_control_bags (docs/testing.md)
+                  'pytest11': ['robot_control_bags = robot_control.pytest_entry']},
 )

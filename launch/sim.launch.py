@@ -1,10 +1,12 @@
 """sim_bridge + the scenario's controller (+ recorder): one simulated robot under control.
 
     ros2 launch robot_control sim.launch.py scenario:=pid_step [record:=true]
-        [bag:=out/pid_step.mcap] [mode:=lockstep|realtime]
+        [bag:=out/pid_step.mcap] [mode:=lockstep|realtime] [controller:=PACKAGE/EXECUTABLE]
 
 ``scenario`` names a file in share/robot_control/config (or is a path to a parameter file);
 the controller started is the one whose section the file has. Every node gets the same file.
+``controller`` starts a lab's own executable instead of robot_control's (a node of a
+Controller subclass, ``run_controller``), under the section's node name.
 """
 
 from pathlib import Path
@@ -40,7 +42,12 @@ def nodes(context):
     overrides = {'mode': mode} if mode else {}
     graph = [Node(package='robot_control', executable='sim_bridge', name='sim_bridge',
                   parameters=[str(path), overrides], output='screen')]
-    graph += [Node(package='robot_control', executable=c, name=c,
+    own = LaunchConfiguration('controller').perform(context)
+    if own and (own.count('/') != 1 or not all(own.split('/')) or len(controllers) != 1):
+        raise RuntimeError(f'controller:={own}: expected PACKAGE/EXECUTABLE, for a parameter '
+                           f'file with one controller section (it has {controllers})')
+    package, executable = own.split('/') if own else ('robot_control', '')
+    graph += [Node(package=package, executable=executable or c, name=c,
                    parameters=[str(path)], output='screen') for c in controllers]
     if 'planner' in sections:  # a timed collision-free path to the controller's ~/reference
         graph.append(Node(package='robot_control', executable='planner', name='planner',
@@ -59,7 +66,7 @@ def nodes(context):
 
 
 def generate_launch_description() -> LaunchDescription:
-    """Arguments: scenario, record, bag, mode."""
+    """Arguments: scenario, record, bag, mode, controller."""
     return LaunchDescription([
         DeclareLaunchArgument('scenario', default_value='pid_step',
                               description='config/<scenario>.yaml or a parameter file path'),
@@ -68,5 +75,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('bag', default_value='', description='bag path (record:=true)'),
         DeclareLaunchArgument('mode', default_value='',
                               description='override sim_bridge mode: lockstep or realtime'),
+        DeclareLaunchArgument('controller', default_value='',
+                              description="PACKAGE/EXECUTABLE: a lab's own controller node "
+                              "to start instead of robot_control's"),
         OpaqueFunction(function=nodes),
     ])

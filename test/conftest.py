@@ -11,6 +11,10 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config'
 DATA = Path(__file__).resolve().parent / 'data'
 
+# a user's package with its own pytest configuration (it enables robot_control's bag plugin):
+# run on its own, by test/test_testing_example_package.py, never collected with this suite
+collect_ignore = ['example_user_package']
+
 HAVE_RCLPY = importlib.util.find_spec('rclpy') is not None
 # `ros2 bag` (rosbag2 with its Python front end); a minimal ROS install may lack it
 HAVE_ROSBAG2 = HAVE_RCLPY and all(importlib.util.find_spec(m) is not None

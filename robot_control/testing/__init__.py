@@ -196,10 +196,12 @@ def _found(report: ReplayReport) -> dict[str, int]:
 
 
 def _controller_label(report: ReplayReport, controller: Any) -> str:
-    if isinstance(controller, Controller):
-        return f'{type(controller).__name__} ({report.controller})'
-    if isinstance(controller, type):
-        return f'{controller.__name__} ({report.controller})'
+    """'FrictionPD as joint_pd_controller', or the registered node name alone."""
+    cls = type(controller) if isinstance(controller, Controller) else controller
+    if isinstance(cls, type) and cls.__name__ != report.controller:
+        from robot_control.controllers import CONTROLLERS
+        if CONTROLLERS.get(report.controller) is not cls:
+            return f'{cls.__name__} (as {report.controller})'
     return report.controller
 
 
@@ -223,6 +225,7 @@ def assert_bag_replays(bag: str | Path, params: str | Path | Scenario | Controll
     tick, topic, joint, both values and the sim time; BagError for a bag that cannot be
     replayed at all; ConfigError for a bad argument.
     """
+    __tracebackhide__ = True  # pytest shows the message, not this function's lines
     bag = Path(bag)
     if isinstance(params, Controller):
         if controller is not None:
@@ -248,10 +251,10 @@ def assert_bag_replays(bag: str | Path, params: str | Path | Scenario | Controll
             for key in ALLOWANCES if found[key] > allowed[key]]
     if not series.first and not gaps and not report.corrupt:
         return result
-    source = params if isinstance(params, Controller) else \
-        (scenario.path if scenario is not None and scenario.path else 'the parameters given')
-    lines = [f'{bag} does not replay through {_controller_label(report, law)} '
-             f'({source}), {report.ticks} ticks replayed:']
+    source = '' if isinstance(params, Controller) else \
+        f' with {scenario.path}' if scenario is not None and scenario.path else ''
+    lines = [f'{bag} does not replay through {_controller_label(report, law)}{source} '
+             f'({report.ticks} ticks replayed):']
     lines += [f'  {m.describe()}' for m in sorted(series.first.values(),
                                                      key=lambda m: m.index)]
     if gaps:

@@ -1,0 +1,1 @@
+"""A lab's own control laws on robot_control."""
