@@ -2,7 +2,7 @@
 
 Run with ``pytest docs/examples/test_replay_api.py``. Each test records a short run with the
 embedded runner (in a real package the bags are recorded once and kept, see
-test_bag_folder.py) and asserts on it: the bag replays through the controller its parameter
+bag_folder/) and asserts on it: the bag replays through the controller its parameter
 file configures; a changed gain fails, naming the first differing tick; a controller subclass
 and a controller already built replay too. (A bag with gaps -- skipped, unpaired or repeated
 ticks -- fails unless they are allowed: ``allow={'skipped': 1}``.)
@@ -13,7 +13,7 @@ import pytest
 from robot_control.controllers import JointPD
 from robot_control.testing import BagReplayError, assert_bag_replays, record_bag
 
-PARAMS = """\
+PARAMS = '''\
 sim_bridge:
   ros__parameters:
     robot: single_link
@@ -26,7 +26,7 @@ joint_pd_controller:
       type: step
       amplitude: [0.5]
       start_time: 0.02
-"""
+'''
 
 
 @pytest.fixture

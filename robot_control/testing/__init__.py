@@ -227,6 +227,7 @@ def assert_bag_replays(bag: str | Path, params: str | Path | Scenario | Controll
     """
     __tracebackhide__ = True  # pytest shows the message, not this function's lines
     bag = Path(bag)
+    law: Controller | type[Controller] | None
     if isinstance(params, Controller):
         if controller is not None:
             raise ConfigError('give a controller already built as params, or a subclass as '
