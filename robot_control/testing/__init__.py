@@ -261,8 +261,8 @@ def assert_bag_replays(bag: str | Path, params: str | Path | Scenario | Controll
     if gaps:
         lines.append('  the bag has gaps: ' + '; '.join(gaps) + ' -- pass allow={...} if '
                      'they are expected')
-    lines += [f'  {line}' for line in report.lines()[1:-1] if 'largest difference' in line
-              or 'corrupt' in line]
+    lines += [f'  {line}' for line in report.lines()[1:-1] if 'corrupt' in line
+              or series.first and 'largest difference' in line]
     if series.times:
         folder = Path(output_dir) if output_dir is not None else \
             Path(tempfile.mkdtemp(prefix='replay-'))
