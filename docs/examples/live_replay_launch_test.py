@@ -47,9 +47,11 @@ def controller_class():
 
 
 def generate_test_description():
-    """sim_bridge + your controller + the recorder, recording to a new folder."""
+    """sim_bridge + your controller + the recorder, recording to a new folder (or to
+    $LIVE_REPLAY_BAG_DIR), where a failure's plot goes too."""
     params = Path(get_package_share_directory(PACKAGE)) / 'config' / SCENARIO
-    bag = Path(tempfile.mkdtemp(prefix='live-replay-')) / 'live.mcap'
+    folder = os.environ.get('LIVE_REPLAY_BAG_DIR') or tempfile.mkdtemp(prefix='live-replay-')
+    bag = Path(folder) / 'live.mcap'
     launch_file = Path(get_package_share_directory('robot_control')) / 'launch' / \
         'sim.launch.py'
     graph = IncludeLaunchDescription(
