@@ -81,6 +81,9 @@ class BagCase:
         from robot_control.testing import (BagReplayError, assert_bag_replays, bag_duration,
                                            record_bag)
         duration = bag_duration(self.bag, self.params)
+        if duration <= 0.0:
+            pytest.fail(f'{self.bag}: no joint states, so no duration to record it again for; '
+                        'record it with robot_control.testing.record_bag', pytrace=False)
         try:
             assert_bag_replays(self.bag, self.params, tolerance, controller=controller,
                                allow=allow, output_dir=self.output_dir)
