@@ -18,7 +18,8 @@ from robot_control import messages as msgs
 from robot_control.bag_blocks import TickBagProcess, start_writer_process
 from robot_control.controllers import Controller
 from robot_control.errors import CommandError
-from robot_control.scenario import Scenario, controller_class
+from robot_control.scenario import Scenario
+from robot_control.scenario import controller_class as law_class
 from robot_control.signals import Measurement, ReferenceSample
 
 
@@ -190,7 +191,7 @@ def build(scenario: Scenario, edit: Callable | None = None,
     """Plant and controller of a scenario; ``controller``: a subclass of the class the
     scenario's section names (a user's own law) to build instead of it."""
     from sim_bridge.plant import Plant
-    cls = controller_class(scenario, controller)
+    cls = law_class(scenario, controller)
     plant = Plant(scenario.sim, edit)
     return plant, cls(plant.description, scenario.controller)
 
