@@ -180,11 +180,16 @@ def _model_based_report(controller: ModelBasedController) -> list[str]:
     if isinstance(controller, RobustInverseDynamics):
         v = controller.values
         rho = multivariable.robust_bound(v['alpha'], v['gamma'], 0.0)
-        delta, radius = multivariable.ultimate_bound(controller.P, controller.Q, rho,
-                                                     v['epsilon'])
-        lines.append(f'  robust ({v["law"]}, eq {"73" if v["law"] == "continuous" else "69"}):'
-                     f' rho(0) = {rho:.4g}, eps = {v["epsilon"]:g}; delta = {delta:.4g}, '
-                     f'predicted ultimate radius of |e| = {radius:.4g} (§5.5.1)')
+        if v['law'] == 'continuous':
+            delta, radius = multivariable.ultimate_bound(controller.P, controller.Q, rho,
+                                                         v['epsilon'])
+            lines.append(f'  robust (continuous, eq 73): rho(0) = {rho:.4g}, eps = '
+                         f'{v["epsilon"]:g}; delta = {delta:.4g}, predicted ultimate radius of '
+                         f'|e| = {radius:.4g} (§5.5.1)')
+        else:
+            lines.append(f"  robust (discontinuous, eq 69): rho(0) = {rho:.4g}; V' <= -e^T Q e "
+                         'while |eta| <= rho: e -> 0, no ultimate ball (sampled, delta_a '
+                         'chatters at the control period)')
     return lines
 
 

@@ -1,12 +1,30 @@
 """Multivariable control I (notes §5.1-5.5, CHECKLIST §5): the project's controllers on the
-rigid model (to solver tolerance) and on the full motor plant (within stated tolerances)."""
+rigid model (to solver tolerance) and on the full motor plant (within stated tolerances).
+
+Issue 26 item 6 (checks that can fail), the cases here:
+
+========================================  ================================================
+case                                      test
+========================================  ================================================
+robust radius (was 0.02 vs 9.49)          test_continuous_robust_error_is_the_boundary_
+                                          layers_linear_response (rigid 1 %, plant 10 %)
+discontinuous law reported eps's radius   test_robust_laws_against_a_30_percent_payload_error
+V' <= -e^T Q e for the robust law         test_robust_lyapunov_derivative_along_a_run_...
+M~ = M_hat - M, E = M^-1 M_hat - I (e14)  test_uncertainty_eta_has_the_sign_of_errata_14
+M_hat = 2/(M_up + M_low) I, |E| < 1       test_constant_inertia_estimate_gives_norm_e_...
+delta = sqrt(eps rho / (2 lambda_min Q))  test_robust_ultimate_bound_is_the_sup_of_...
+task error's linear ODE, the warning      test_task_space_error_follows_its_linear_ode_...
+========================================  ================================================
+"""
 
 import numpy as np
 import pytest
+import scipy.signal
 from scipy.integrate import solve_ivp
 
 from robot_control.analysis import multivariable as theory
 from robot_control.controllers import GravityPD, InverseDynamics, RobustInverseDynamics
+from robot_control.dynamics import RigidBodyDynamics
 from robot_control.errors import GainError
 from robot_control.runner import build, run, run_parameters
 from robot_control.scenario import load_scenario
@@ -21,10 +39,11 @@ def _measurement(robot, t, q, qd):
                        np.zeros(n), np.zeros(n), np.zeros(n), None)
 
 
-def _rigid_closed_loop(controller, t_end, q0, points=400):
+def _rigid_closed_loop(controller, t_end, q0, points=400, plant=None, rtol=1e-11):
     """Eq 55 on the controller's own (exact) model, M q'' + C q' + B q' + g = u, closed by
-    ``controller.update`` evaluated continuously; u = V r K_m / R (no saturation reached)."""
-    dynamics, robot = controller.dynamics, controller.robot
+    ``controller.update`` evaluated continuously; u = V r K_m / R (no saturation reached).
+    ``plant``: another RigidBodyDynamics as the arm (the model then is wrong)."""
+    dynamics, robot = plant or controller.dynamics, controller.robot
     n = robot.n_joints
 
     def rhs(t, x):
@@ -39,7 +58,7 @@ def _rigid_closed_loop(controller, t_end, q0, points=400):
         return np.concatenate([qd, qdd])
     times = np.linspace(0.0, t_end, points)
     solution = solve_ivp(rhs, (0.0, t_end), np.concatenate([q0, np.zeros(n)]), t_eval=times,
-                         rtol=1e-11, atol=1e-12, method='DOP853')
+                         rtol=rtol, atol=1e-12, method='DOP853')
     return times, solution.y[:n].T, solution.y[n:].T
 
 
@@ -138,28 +157,38 @@ def test_continuous_robust_1dof_example_of_the_checklist():
     assert observed == pytest.approx(0.170, abs=0.01) and observed < radius
 
 
-def _payload_run(name, controller=None):
+def _payload_run(name, controller=None, seconds=4.0):
     states = []
     scenario = _scenario(name, controller=controller)
-    log = run(scenario, 4.0, on_tick=lambda plant, c, k: states.append(dict(c.last_state)))
+    log = run(scenario, seconds, on_tick=lambda plant, c, k: states.append(dict(c.last_state)))
     error = np.asarray(log.position) - np.asarray(log.desired)
-    last_period = int(round(2 * np.pi / 3.0 / 1e-3))  # reference.frequency 3 rad/s
-    return np.sqrt((error[-last_period:]**2).mean()), states[2001:]
+    return np.sqrt((error[-SINE_PERIOD:]**2).mean()), states[2001:]
+
+
+SINE_PERIOD = int(round(2 * np.pi / 3.0 / 1e-3))  # ticks of reference.frequency 3 rad/s
 
 
 def test_robust_laws_against_a_30_percent_payload_error():
     """§5.5 on the plant: plain computed torque with the wrong model keeps a tracking error;
-    the robust laws keep |e| inside the radius they predict and shrink the error; the
-    discontinuous law chatters (delta_a changes sign hundreds of times a second) and the
-    boundary layer removes it."""
+    the robust laws shrink it; the continuous law reports the ball of §5.5.1 for its eps and
+    rho (which holds, loosely: the test below is the tight one), the discontinuous law (eq 69)
+    none -- V' <= -e^T Q e, e -> 0 -- and its error is smaller still; it chatters (delta_a
+    changes sign hundreds of times a second) and the boundary layer removes it."""
     ct_rms, _ = _payload_run('two_link_payload_computed_torque')
     continuous_rms, continuous = _payload_run('two_link_payload_robust')
     discontinuous_rms, discontinuous = _payload_run('two_link_payload_robust',
                                                     {'law': 'discontinuous'})
+    print(f'RMS error over the last period [rad]: computed torque {ct_rms:.3g}, continuous '
+          f'{continuous_rms:.3g}, discontinuous {discontinuous_rms:.3g}')
     assert ct_rms > 0.005  # the wrong model shows
-    assert continuous_rms < ct_rms / 4 and discontinuous_rms < ct_rms / 4
-    for states in (continuous, discontinuous):
-        assert max(s['error_norm'][0] for s in states) < states[-1]['predicted_radius'][0]
+    assert continuous_rms < ct_rms / 4 and discontinuous_rms < continuous_rms / 4
+    _, controller = build(_scenario('two_link_payload_robust'))
+    rho = controller.values['gamma'][2]
+    _, radius = theory.ultimate_bound(controller.P, controller.Q, rho,
+                                      controller.values['epsilon'])
+    assert continuous[-1]['predicted_radius'][0] == pytest.approx(radius, rel=1e-12)
+    assert max(s['error_norm'][0] for s in continuous) < radius
+    assert all(s['predicted_radius'][0] == 0.0 for s in discontinuous)  # was eps's 9.49
 
     def reversals_per_second(states):
         """Sign changes of delta_a at full scale (|delta_a| >= rho/2 on both sides)."""
@@ -171,6 +200,195 @@ def test_robust_laws_against_a_30_percent_payload_error():
     assert reversals_per_second(discontinuous) > 100
     assert reversals_per_second(continuous) < 5
     assert all(s['boundary_layer'][0] == 1.0 for s in continuous[-500:])
+
+
+def _forcing(controller, plant_model, times):
+    """(I + E)^-1 eta along the reference (eq 68 with a_q = q_d''): what drives q~ inside the
+    boundary layer, from the project's model_error and uncertainty (errata 14)."""
+    rows = []
+    for t in times:
+        ref = controller.reference(t)
+        q, qd, zero = ref.position, ref.velocity, np.zeros_like(ref.position)
+        M, M_hat = plant_model.mass_matrix(q), controller.dynamics.mass_matrix(q)
+        eta = theory.uncertainty(M, controller.dynamics.inverse_dynamics(q, qd, zero),
+                                 plant_model.inverse_dynamics(q, qd, zero), M_hat,
+                                 ref.acceleration)
+        rows.append(np.linalg.solve(np.eye(len(q)) + theory.model_error(M, M_hat)[1], eta))
+    return np.array(rows)
+
+
+def _boundary_layer_response(controller, forcing, times):
+    """q~ of q~'' + (K_1 + g P_22) q~' + (K_0 + g P_12) q~ = forcing, g = rho/eps, per joint:
+    inside the layer delta_a = -(rho/eps) B^T P e is linear (eq 73), P the controller's."""
+    n, gain = controller.robot.n_joints, controller.values['gamma'][2] / \
+        controller.values['epsilon']
+    response = np.empty_like(forcing)
+    for j in range(n):
+        k0 = controller.kp[j] + gain * controller.P[j, n + j]
+        k1 = controller.kd[j] + gain * controller.P[n + j, n + j]
+        response[:, j] = scipy.signal.lsim(([1.0], [1.0, k1, k0]), forcing[:, j], times)[1]
+    return response
+
+
+def test_continuous_robust_error_is_the_boundary_layers_linear_response():
+    """§5.5.1, the 30 % payload error: inside the boundary layer (|w| <= eps throughout) the
+    law is linear, delta_a = -(rho/eps) B^T P e, and q~ is the response of
+    q~'' + (K_1 + g P_22) q~' + (K_0 + g P_12) q~ = (I + E)^-1 eta (g = rho/eps = 4000: the
+    layer adds 2000 to K_0 = 400) to the eta the model error makes along the reference. On
+    the rigid arm in continuous time the per-joint RMS of q~ is that response's within 1 %
+    (measured 0.3 %, 0.1 %); on the motor plant within 10 % (measured +0.9 %, -7.8 %: the 1 ms
+    hold). The ball the law reports is 9.49 against |e| <= 0.022; this is the tight check: eps
+    or rho off by 2 moves the RMS by 70 % or 45 %, K_0 off by 2 by 8 % (the rigid check)."""
+    scenario = _scenario('two_link_payload_robust')
+    plant, controller = build(scenario)
+    arm = RigidBodyDynamics(plant.description)  # the plant's arm, 0.5 kg at the tool
+    times, q, _ = _rigid_closed_loop(controller, 2.6, np.array([0.3, -0.3]), points=2601,
+                                     plant=arm, rtol=1e-9)
+    assert controller.last_state['boundary_layer'][0] == 1.0
+    error = q - np.array([controller.reference(t).position for t in times])
+    predicted = _boundary_layer_response(controller, _forcing(controller, arm, times), times)
+    late = times >= 0.5  # the slow pole -20/s: e^-10 of the start gone
+    rms, rms_predicted = (np.sqrt((x[late]**2).mean(0)) for x in (error, predicted))
+    print('rigid: RMS q~ per joint', rms, 'predicted', rms_predicted)
+    assert rms == pytest.approx(rms_predicted, rel=0.01)
+    states = []
+    log = run(scenario, 3.0, on_tick=lambda plant, c, k: states.append(dict(c.last_state)))
+    t = np.asarray(log.time)
+    error = (np.asarray(log.position) - np.asarray(log.desired))[-SINE_PERIOD:]
+    predicted = _boundary_layer_response(controller, _forcing(controller, arm, t), t)
+    rms, rms_predicted = (np.sqrt((x[-SINE_PERIOD:]**2).mean(0)) for x in (error, predicted))
+    print('plant: RMS q~ per joint', rms, 'predicted', rms_predicted)
+    assert rms == pytest.approx(rms_predicted, rel=0.1)
+    assert all(s['w_norm'][0] <= controller.values['epsilon'] for s in states[-SINE_PERIOD:])
+
+
+def test_robust_ultimate_bound_is_the_sup_of_what_the_layer_leaves():
+    """§5.5.1 (errata 16): V' = -e^T Q e + 2 w^T (delta_a + eta); with |eta| <= rho the layer
+    leaves at most 2 max_|w| (rho |w| - (rho/eps) |w|^2) = eps rho / 2, at |w| = eps/2 with
+    eta along w: lambda_min(Q) delta^2 of ultimate_bound is that sup of robust_correction's
+    remainder (a factor 2 in delta^2, eps or rho of either fails), and the discontinuous
+    law's remainder 2 w^T (delta_a + eta) <= 0 (delta = 0)."""
+    _, controller = build(_scenario('two_link_payload_robust'))
+    rho, eps = 20.0, controller.values['epsilon']
+    direction = np.array([0.6, -0.8])
+    norms = np.linspace(0.0, 3 * eps, 30001)
+    left = [2 * (w * direction) @ (theory.robust_correction(w * direction, rho, eps)
+                                   + rho * direction) for w in norms]
+    delta, _ = theory.ultimate_bound(controller.P, controller.Q, rho, eps)
+    q_min = np.linalg.eigvalsh(controller.Q)[0]
+    assert max(left) == pytest.approx(q_min * delta**2, rel=1e-7)
+    assert norms[int(np.argmax(left))] == pytest.approx(eps / 2, rel=1e-3)
+    assert max(2 * (w * direction) @ (theory.robust_correction(w * direction, rho, 0.0)
+                                      + rho * direction) for w in norms) <= 1e-12
+    assert theory.ultimate_bound(controller.P, controller.Q, rho, 0.0) == (0.0, 0.0)
+
+
+def _plant_derivative(controller, arm, t, q, qd):
+    """(e, e') of the arm ``arm`` under ``controller`` evaluated continuously at (t, q, q')."""
+    n = controller.robot.n_joints
+    volts = controller.update(_measurement(controller.robot, t, q, qd), controller.reference(t),
+                              0.0)
+    assert not controller.last_state['saturated'].any()
+    qdd = np.linalg.solve(arm.mass_matrix(q), volts * controller.input_per_volt
+                          - arm.inverse_dynamics(q, qd, np.zeros(n)) - arm.damping @ qd)
+    ref = controller.reference(t)
+    return np.r_[q - ref.position, qd - ref.velocity], np.r_[qd - ref.velocity,
+                                                            qdd - ref.acceleration]
+
+
+def test_robust_lyapunov_derivative_along_a_run_is_at_most_minus_eTQe_when_rho_bounds_eta():
+    """§5.5 (eqs 69-71): the discontinuous law makes V = e^T P e decrease as V' <= -e^T Q e
+    wherever |eta| <= rho, eta = E a_q + M^-1 (C~ q' + g~). At every state of a project run
+    (the payload plant run's measured q, q'), the arm's true dynamics under the law: with
+    rho = gamma_3 / (1 - alpha) of eq 71 for alpha = max |E| (model_error) and
+    gamma_3 = max |eta - E delta_a| (uncertainty) over those states (1.05 times each),
+    V' + e^T Q e <= 0 at every state (measured max -0.85 e^T Q e); with rho half that, it is
+    positive at some states (16 e^T Q e): the claim is tight, a factor 2 in rho fails."""
+    scenario = _scenario('two_link_payload_robust', controller={'law': 'discontinuous'})
+    plant, controller = build(scenario)
+    arm = RigidBodyDynamics(plant.description)
+    log = run(scenario, 1.5)  # (the law's chatter visits states on both sides of w = 0)
+    ticks = range(200, len(log.time), 5)
+    states = [(log.time[k], np.asarray(log.position[k]), np.asarray(log.velocity[k]))
+              for k in ticks]
+    alpha, gamma_3 = 0.0, 0.0
+    for t, q, qd in states:
+        ref, zero = controller.reference(t), np.zeros(2)
+        M, M_hat = arm.mass_matrix(q), controller.dynamics.mass_matrix(q)
+        a_q = ref.acceleration - controller.kp * (q - ref.position) \
+            - controller.kd * (qd - ref.velocity)  # without delta_a: |E delta_a| <= alpha rho
+        alpha = max(alpha, np.linalg.norm(theory.model_error(M, M_hat)[1], 2))
+        gamma_3 = max(gamma_3, np.linalg.norm(theory.uncertainty(
+            M, controller.dynamics.inverse_dynamics(q, qd, zero),
+            arm.inverse_dynamics(q, qd, zero), M_hat, a_q)))
+    print(f'alpha = max |E| = {alpha:.4g}, gamma_3 = max |eta - E delta_a| = {gamma_3:.4g}')
+    assert 0.0 < alpha < 0.5
+
+    def worst(rho_scale):
+        law = build(run_parameters(scenario, controller={
+            'alpha': 1.05 * alpha, 'gamma': [0.0, 0.0, rho_scale * 1.05 * gamma_3]}))[1]
+        margins = []
+        for t, q, qd in states:
+            e, e_dot = _plant_derivative(law, arm, t, q, qd)
+            margins.append((2 * e @ law.P @ e_dot + e @ law.Q @ e) / (e @ law.Q @ e))
+        return max(margins)
+    tight, half = worst(1.0), worst(0.5)
+    print(f"max (V' + e^T Q e)/e^T Q e: {tight:.3g} at rho, {half:.3g} at rho/2")
+    assert tight <= 1e-9 and half > 0.01
+
+
+def test_uncertainty_eta_has_the_sign_of_errata_14():
+    """Eq 66-68 as errata 14 corrects them: M~ = M_hat - M, E = M^-1 M_hat - I, and under
+    the robust law the arm's q'' - a_q is eta = E a_q + M^-1 (C~ q' + g~) of ``uncertainty``
+    (to 1e-9), at random states. The model misses 0.15 kg at the tool, so M~ <= 0 and the
+    eigenvalues of E lie in (-1, 0]: a flipped sign fails both."""
+    plant, controller = build(_scenario('two_link_payload_robust'))
+    arm = RigidBodyDynamics(plant.description)
+    rng = np.random.default_rng(14)
+    for t in rng.uniform(0.0, 3.0, 8):
+        ref = controller.reference(t)  # near it: the layer's gain 4000 saturates far off
+        q, qd = ref.position + rng.uniform(-2e-3, 2e-3, 2), ref.velocity + rng.normal(size=2)
+        e, e_dot = _plant_derivative(controller, arm, t, q, qd)
+        s, zero = controller.last_state, np.zeros(2)
+        a_q = ref.acceleration - controller.kp * s['error'] - controller.kd * s['error_dot'] \
+            + s['delta_a']
+        M, M_hat = arm.mass_matrix(q), controller.dynamics.mass_matrix(q)
+        eta = theory.uncertainty(M, controller.dynamics.inverse_dynamics(q, qd, zero),
+                                 arm.inverse_dynamics(q, qd, zero), M_hat, a_q)
+        assert e_dot[2:] + ref.acceleration - a_q == pytest.approx(eta, rel=1e-9, abs=1e-9)
+        M_tilde, E = theory.model_error(M, M_hat)
+        assert np.linalg.eigvalsh(M_tilde).max() <= 1e-12 < -np.linalg.eigvalsh(M_tilde).min()
+        eigenvalues = np.linalg.eigvals(E).real
+        assert np.all((eigenvalues > -1.0) & (eigenvalues <= 1e-12)) and eigenvalues.min() < 0
+
+
+def test_constant_inertia_estimate_gives_norm_e_below_one_and_tracks_with_alpha():
+    """Eq 72 (errata 15), ``constant_inertia``: M_hat = 2/(M_up + M_low) I with M_low I <=
+    M^-1 <= M_up I gives |E| = |M^-1 M_hat - I| <= (M_up - M_low)/(M_up + M_low) < 1,
+    equal at the extremes (on the two-link arm M depends on q2 only: a 721-point grid of
+    q2 gives the bounds; the law samples 64 configurations, within 0.1 %). On the plant the
+    law with that M_hat tracks once alpha of eq 71 covers |E| (alpha = 0.9 > 0.887: RMS
+    error 1.5 and 0.5 mrad) and not without it (alpha = 0: 46 and 16 mrad)."""
+    scenario = _scenario('two_link_payload_robust', controller={'constant_inertia': True})
+    _, controller = build(scenario)
+    grid = np.c_[np.zeros(721), np.linspace(-np.pi, np.pi, 721)]
+    lower, upper = theory.inverse_inertia_bounds(controller.dynamics.mass_matrix, grid)
+    m_hat = controller.inertia[0, 0]
+    assert controller.inertia == pytest.approx(m_hat * np.eye(2), abs=0.0)
+    assert m_hat == pytest.approx(2.0 / (upper + lower), rel=1e-3)
+    norms = [np.linalg.norm(theory.model_error(controller.dynamics.mass_matrix(q),
+                                               controller.inertia)[1], 2) for q in grid]
+    bound = (upper - lower) / (upper + lower)
+    assert max(norms) == pytest.approx(bound, rel=1e-3) and bound < 1.0
+    assert bound == pytest.approx(0.887, abs=1e-3)
+
+    def rms(alpha):
+        log = run(run_parameters(scenario, controller={'alpha': alpha}), 3.0)
+        error = np.asarray(log.position) - np.asarray(log.desired)
+        return np.sqrt((error[-SINE_PERIOD:]**2).mean(0))
+    covered, uncovered = rms(0.9), rms(0.0)
+    print('RMS error with alpha 0.9, 0 [rad]:', covered, uncovered)
+    assert covered.max() < 0.002 and uncovered.min() > 5 * covered.max()
 
 
 def test_task_space_circle_and_the_pass_near_the_elbow_singularity():

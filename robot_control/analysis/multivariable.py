@@ -30,6 +30,22 @@ def lyapunov_matrix(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return 0.5 * (P + P.T)
 
 
+def model_error(M: np.ndarray, M_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(M~, E) of eq 66 (errata 14): M~ = M_hat - M and E = M^-1 M_hat - I, so that
+    M^-1 M_hat = I + E and a law that asks for a_q gets q'' = a_q + E a_q + ... (eq 68)."""
+    M, M_hat = np.atleast_2d(M), np.atleast_2d(M_hat)
+    return M_hat - M, np.linalg.solve(M, M_hat) - np.eye(M.shape[0])
+
+
+def uncertainty(M: np.ndarray, model_terms: np.ndarray, true_terms: np.ndarray,
+                M_hat: np.ndarray, a_q: np.ndarray) -> np.ndarray:
+    """eta of eq 68 (errata 14): q'' = a_q + eta under u = M_hat a_q + C_hat q' + g_hat, i.e.
+    eta = E a_q + M^-1 (C~ q' + g~), with ``model_terms`` = C_hat q' + g_hat and
+    ``true_terms`` = C q' + g (the plant's), M the plant's inertia at q."""
+    _, E = model_error(M, M_hat)
+    return E @ a_q + np.linalg.solve(np.atleast_2d(M), model_terms - true_terms)
+
+
 def robust_correction(w: np.ndarray, rho: float, epsilon: float = 0.0) -> np.ndarray:
     """delta_a of eq 69 (``epsilon`` = 0: discontinuous) or eq 73 (boundary layer ``epsilon``).
 
@@ -54,7 +70,9 @@ def robust_bound(alpha: float, gammas: Sequence[float], error_norm: float) -> fl
 def ultimate_bound(P: np.ndarray, Q: np.ndarray, rho: float, epsilon: float
                    ) -> tuple[float, float]:
     """(delta, radius) of §5.5.1 (errata 16): V' < 0 outside |e| = delta =
-    sqrt(eps rho / (2 lambda_min(Q))); e ends within delta sqrt(lambda_max(P)/lambda_min(P))."""
+    sqrt(eps rho / (2 lambda_min(Q))); e ends within delta sqrt(lambda_max(P)/lambda_min(P)).
+
+    ``epsilon`` = 0 is the discontinuous law (eq 69): V' <= -e^T Q e, e -> 0, (0, 0)."""
     q_min = float(np.min(np.linalg.eigvalsh(Q)))
     p_eig = np.linalg.eigvalsh(P)
     delta = float(np.sqrt(epsilon * rho / (2.0 * q_min)))

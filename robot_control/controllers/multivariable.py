@@ -274,6 +274,11 @@ class RobustInverseDynamics(ModelBasedController):
                 f'robust (boundary layer rho/eps={gain:g})', [k0 + gain * P[0, 1]],
                 [k1 + gain * P[1, 1]], [self.robot.joint_names[j]], self.robot.control_period)
 
+    @staticmethod
+    def layer(values: Mapping[str, Any]) -> float:
+        """The boundary layer eps of eq 73, 0 for the discontinuous law (eq 69)."""
+        return float(values['epsilon']) if values['law'] == 'continuous' else 0.0
+
     def configure(self, values: Mapping[str, Any]) -> None:
         """P from the Lyapunov equation; the constant M_hat when asked."""
         super().configure(values)
@@ -283,8 +288,10 @@ class RobustInverseDynamics(ModelBasedController):
         self.Q = np.diag([q_q] * n + [q_v] * n)
         self.P = theory.lyapunov_matrix(self.A, self.Q)
         self.PB = self.P[:, n:]  # P B with B = [0; I]
+        # the ball of §5.5.1 is the boundary layer's: the discontinuous law (eq 69) has
+        # V' <= -e^T Q e and no ball (it reported the continuous law's radius before)
         self._radius_per_sqrt_rho = theory.ultimate_bound(self.P, self.Q, 1.0,
-                                                          values['epsilon'])[1]
+                                                          self.layer(values))[1]
         self.inertia = None
         if values['constant_inertia']:
             samples = np.random.default_rng(0).uniform(-np.pi, np.pi, (64, n))
@@ -301,7 +308,7 @@ class RobustInverseDynamics(ModelBasedController):
         w = self.PB.T @ e
         norm_e = float(np.linalg.norm(e))
         rho = theory.robust_bound(v['alpha'], v['gamma'], norm_e)
-        epsilon = v['epsilon'] if v['law'] == 'continuous' else 0.0
+        epsilon = self.layer(v)
         delta_a = theory.robust_correction(w, rho, epsilon)
         a_q = reference.acceleration - self.kp * error - self.kd * error_dot + delta_a
         if self.inertia is None:
