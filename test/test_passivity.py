@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from robot_control.analysis import multivariable as theory
 from robot_control.controllers import CONTROLLERS
 from robot_control.controllers.passivity import PassivityController, decay_rate, \
     error_weight, lyapunov_weight, ultimate_bound
@@ -150,7 +151,8 @@ def test_robust_passivity_against_a_30_percent_payload_error():
     (eq 64) keeps a tracking error, plain Slotine-Li a smaller one, the robust law (eq 90,
     rho >= |theta_0 - theta|) a much smaller one; over the last sine period e stays inside
     the ultimate ball of errata 19 (delta = sqrt(eps rho / (4 lambda_min(Q)))) and V below
-    the largest V on e^T Q e <= eps rho / 4."""
+    the largest V on e^T Q e <= eps rho / 4 -- loose bounds (|e| 0.031 against 39.1): the
+    tight checks are the two tests below."""
     ct_rms, _, _ = _payload_run('two_link_payload_computed_torque')
     plain_rms, _, _ = _payload_run('two_link_payload_passivity_robust', {'law': 'slotine_li'})
     robust_rms, states, log = _payload_run('two_link_payload_passivity_robust')
@@ -178,6 +180,131 @@ def test_robust_passivity_against_a_30_percent_payload_error():
     assert V.max() < bound.level
     assert all(s['w_norm'][0] <= controller.epsilon for s in states)  # in the boundary layer
     assert max(s['saturated'].max() for s in states) == 0.0
+
+
+def _boundary_layer_response(controller, arm, theta_tilde, times):
+    """q~ of M r' + C r + (K + B + (rho/eps) Y Y^T) r = Y theta~, q~' = r - Lambda q~ along
+    the reference from e = 0 (trapezoidal rule on ``times``): inside the boundary layer
+    delta_theta = -(rho/eps) Y^T r is linear (eq 92), so this is the robust closed loop
+    (M, C of the plant's arm ``arm``, Y of the law's regressor at q_d, v = q_d', a = q_d'')."""
+    n, gain = controller.robot.n_joints, controller.rho / controller.epsilon
+    K = np.diag(controller.k) + arm.damping  # the law compensates B v only: B r stays
+
+    def linear(t):
+        ref = controller.reference(t)
+        Y = controller.regressor.matrix(ref.position, ref.velocity, ref.velocity,
+                                        ref.acceleration)
+        M = arm.mass_matrix(ref.position)
+        D = arm.coriolis_matrix(ref.position, ref.velocity) + K + gain * Y @ Y.T
+        A = np.block([[-np.linalg.solve(M, D), np.zeros((n, n))],
+                      [np.eye(n), -np.diag(controller.lam)]])
+        return A, np.r_[np.linalg.solve(M, Y @ theta_tilde), np.zeros(n)]
+    x, (A0, b0) = np.zeros(2 * n), linear(times[0])
+    out = [x[n:]]
+    for t0, t1 in zip(times[:-1], times[1:]):
+        h, (A1, b1) = t1 - t0, linear(t1)
+        x = np.linalg.solve(np.eye(2 * n) - 0.5 * h * A1, x + 0.5 * h * (A0 @ x + b0 + b1))
+        out.append(x[n:])
+        A0, b0 = A1, b1
+    return np.array(out)
+
+
+def test_robust_passivity_error_is_the_boundary_layers_linear_response():
+    """§5.7.1 (eqs 90-92): inside the boundary layer the robust law is linear in r and the
+    tracking error is the response of M r' + C r + (K + B + (rho/eps) Y Y^T) r = Y theta~,
+    theta~ = theta_0 - theta (errata 19: 0.15 kg of tool mass), q~' + Lambda q~ = r, computed
+    along the reference. The project's law on the rigid arm in continuous time, started on
+    the reference, follows it within 1 % of max |q~| over 0.8 s (measured 0.3 %); on the motor
+    plant the RMS over the last sine period is joint 1's within 3 % (measured -1.1 %) and
+    joint 2's within 40 % (measured +32 %: the 1 ms hold on joint 2's layer gain; at 0.25 ms
+    with a 64 times finer encoder +6 %). eps, rho, K or Lambda off by 2 moves joint 1's RMS
+    by 33 % or more; the ball of errata 19 was 39.1 against a measured |e| of 0.031."""
+    scenario = _scenario('two_link_payload_passivity_robust')
+    plant, controller = build(scenario)
+    arm = RigidBodyDynamics(plant.description)
+    theta_tilde = controller.theta_0 - Regressor(arm, friction=True).true_parameters
+    times = np.arange(1501) * 2e-3
+    predicted = _boundary_layer_response(controller, arm, theta_tilde, times)
+    n, start = 2, controller.reference(0.0)
+
+    def rhs(t, x):
+        q, qd = x[:n], x[n:]
+        volts = controller.update(_measurement(controller.robot, t, q, qd),
+                                  controller.reference(t), PERIOD)
+        assert not controller.last_state['saturated'].any()
+        assert controller.last_state['w_norm'][0] <= controller.epsilon
+        qdd = np.linalg.solve(arm.mass_matrix(q), volts * controller.input_per_volt
+                              - arm.inverse_dynamics(q, qd, np.zeros(n)) - arm.damping @ qd)
+        return np.concatenate([qd, qdd])
+    early = times <= 0.8
+    solution = solve_ivp(rhs, (0.0, 0.8), np.r_[start.position, start.velocity],
+                         t_eval=times[early], rtol=1e-8, atol=1e-11)
+    error = solution.y[:n].T - np.array([controller.reference(t).position
+                                         for t in times[early]])
+    deviation = np.abs(error - predicted[early]).max()
+    print(f'rigid: max |q~| {np.abs(error).max():.3g}, off the prediction by {deviation:.3g}')
+    assert deviation < 0.01 * np.abs(error).max()
+    _, _, log = _payload_run('two_link_payload_passivity_robust')
+    error = (np.asarray(log.position) - np.asarray(log.desired))[-SINE_PERIOD:]
+    rms = np.sqrt((error**2).mean(0))
+    last = times >= times[-1] - SINE_PERIOD * PERIOD
+    rms_predicted = np.sqrt((predicted[last]**2).mean(0))
+    print('plant: RMS q~ per joint', rms, 'predicted', rms_predicted)
+    assert rms[0] == pytest.approx(rms_predicted[0], rel=0.03)
+    assert rms[1] == pytest.approx(rms_predicted[1], rel=0.4)
+
+
+def test_robust_passivity_leaves_at_most_eps_rho_over_4_the_factor_of_errata_19():
+    """Errata 19: V' = -e^T Q e + w^T (theta~ + delta_theta), w = Y^T r, no factor 2: with
+    |theta~| <= rho the layer leaves at most max_|w| (rho |w| - (rho/eps) |w|^2) = eps rho/4
+    (the notes' factor 2 would make it eps rho / 2), at |w| = eps/2 with theta~ along w --
+    lambda_min(Q) delta^2 of ultimate_bound is that sup of robust_correction's remainder.
+    Along the plant run (its measured states, the arm's true dynamics, the law in continuous
+    time) V' + e^T Q e + r^T B r is w^T (theta~ + delta_theta) with theta~ = theta_0 - theta
+    (to 1e-5; the other sign fails), at most eps rho / 4 at every state (measured 0.005 of
+    0.1) and positive at some."""
+    scenario = _scenario('two_link_payload_passivity_robust')
+    plant, controller = build(scenario)
+    rho, eps = controller.rho, controller.epsilon
+    direction = np.zeros(len(controller.theta_0))
+    direction[[0, 3]] = 0.6, -0.8
+    norms = np.linspace(0.0, 3 * eps, 30001)
+    left = [(w * direction) @ (rho * direction
+                               + theory.robust_correction(w * direction, rho, eps))
+            for w in norms]
+    bound = controller.ultimate_bound
+    q_min = np.min(np.diag(error_weight(controller.lam, controller.k)))
+    assert max(left) == pytest.approx(eps * rho / 4, rel=1e-7)
+    assert max(left) == pytest.approx(q_min * bound.delta**2, rel=1e-7)
+    assert norms[int(np.argmax(left))] == pytest.approx(eps / 2, rel=1e-3)
+    arm = RigidBodyDynamics(plant.description)
+    log = run(scenario, 1.0)
+    lam, k, n = controller.lam, controller.k, 2
+    Q = error_weight(lam, k)
+    theta_tilde = controller.theta_0 - Regressor(arm, friction=True).true_parameters
+    remainders, expected = [], []
+    for i in range(300, len(log.time), 4):
+        t, q, qd = log.time[i], np.asarray(log.position[i]), np.asarray(log.velocity[i])
+        volts = controller.update(_measurement(controller.robot, t, q, qd),
+                                  controller.reference(t), PERIOD)
+        qdd = np.linalg.solve(arm.mass_matrix(q), volts * controller.input_per_volt
+                              - arm.inverse_dynamics(q, qd, np.zeros(n)) - arm.damping @ qd)
+        ref = controller.reference(t)
+        e = np.r_[q - ref.position, qd - ref.velocity]
+        r = e[n:] + lam * e[:n]
+        r_dot = qdd - ref.acceleration + lam * e[n:]
+        M = arm.mass_matrix(q)
+        M_dot = (arm.mass_matrix(q + 1e-6 * qd) - arm.mass_matrix(q - 1e-6 * qd)) / 2e-6
+        V_dot = r @ M @ r_dot + 0.5 * r @ M_dot @ r + 2 * e[:n] @ (lam * k * e[n:])
+        # the motors' B r is dissipated too (eq 89 with B): add it back to isolate w^T(...)
+        remainders.append(V_dot + e @ Q @ e + r @ arm.damping @ r)
+        w = controller.regressor.matrix(q, qd, ref.velocity - lam * e[:n],
+                                        ref.acceleration - lam * e[n:]).T @ r
+        expected.append(w @ (theta_tilde + theory.robust_correction(w, rho, eps)))
+    print(f"max V' + e^T Q e + r^T B r along the run {max(remainders):.4g} "
+          f'(eps rho / 4 = {eps * rho / 4:.4g})')
+    assert remainders == pytest.approx(expected, rel=1e-5, abs=1e-6 * np.abs(expected).max())
+    assert max(remainders) <= eps * rho / 4 and max(remainders) > 0.0
 
 
 def test_gains_are_checked_as_a_whole_at_the_plants_period():
