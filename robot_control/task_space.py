@@ -59,6 +59,16 @@ TASK_PARAMETERS = (
 )
 
 
+# §5.4's warning near a singularity: sigma_min(J) < SINGULAR_DAMPING lambda (the damped
+# inverse then tracks < 90 % along the weakest direction), or cond(J) > SINGULAR_CONDITION
+SINGULAR_DAMPING = 3.0
+SINGULAR_CONDITION = 1e3
+
+
+def _vector(x: np.ndarray) -> str:
+    return '[' + ', '.join(f'{v:.3g}' for v in x) + ']'
+
+
 class TaskErrors(NamedTuple):
     """One tick of the tool against its target (world axes; chapter 5's sign: e = x - x_d)."""
 
@@ -146,6 +156,7 @@ class TaskTarget:
         # (t0, duration, p0, dp, R0, axis, v0 duration, a0 duration^2)
         self.move: tuple[float, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                          np.ndarray, np.ndarray] | None = None
+        self.singularity_warning = ''  # the first pass near a singularity ('' when none)
 
     def keeping(self, previous: TaskTarget | None) -> TaskTarget:
         """This target with ``previous``'s start pose, posture and move (a gain change between
@@ -153,6 +164,7 @@ class TaskTarget:
         if previous is not None:
             self.start, self.posture, self.move = previous.start, previous.posture, previous.move
             self.origin = previous.origin
+            self.singularity_warning = previous.singularity_warning
         return self
 
     def check_goal(self, position: Any) -> np.ndarray:
@@ -253,6 +265,26 @@ class TaskTarget:
         return TaskErrors(x, R, J, bias, twist, x - x_d, twist[:3] - xd_d, xdd_d,
                           self.dynamics.rotation_log(R @ R_d.T), twist[3:] - w_d, wd_d, x_d)
 
+    def _warn_near_singularity(self, e: TaskErrors, sigma: list[float], lam: float) -> None:
+        """§5.4: say (once) when J is near a singularity -- sigma_min(J) < 3 lambda, where the
+        damped least squares inverse gives less than 90 % of a_x along J's weakest direction
+        (s^2/(s^2 + lambda^2)), or with lambda = 0 cond(J) > SINGULAR_CONDITION."""
+        if not sigma:
+            return
+        low = min(sigma)
+        if lam > 0.0 and low < SINGULAR_DAMPING * lam:
+            share = low**2 / (low**2 + lam**2)
+            self.singularity_warning = (
+                f'near a singularity: sigma_min(J) = {low:.3g} < {SINGULAR_DAMPING:g} lambda = '
+                f'{SINGULAR_DAMPING * lam:.3g} (the tool at {_vector(e.tool_position)} m); '
+                f'the damped least squares inverse gives {share:.0%} of the task '
+                'acceleration along its weakest direction, and the task error grows there')
+        elif lam == 0.0 and max(sigma) > SINGULAR_CONDITION * low:
+            self.singularity_warning = (
+                f'near a singularity: cond(J) = {max(sigma) / low:.3g} > '
+                f'{SINGULAR_CONDITION:g} (the tool at {_vector(e.tool_position)} m) with '
+                'task.damping = 0: the joint accelerations grow as 1/sigma_min(J)')
+
     def joint_acceleration(self, time: float, q: np.ndarray, qd: np.ndarray
                            ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """a_q of eq 61 (damped least squares, null-space posture) and the state to report."""
@@ -286,6 +318,8 @@ class TaskTarget:
                                 - v['task.posture_damping'] * qd)
         # a planar arm's J has a zero row (the normal axis): its sigma is left out
         moving = [s for s in sigma.tolist() if s > 1e-12]
+        if not self.singularity_warning:
+            self._warn_near_singularity(e, moving, lam)
         return a_q, {'position_error': e.position, 'orientation_error': e.orientation,
                      'sigma_min': np.array([min(moving) if moving else 0.0]),
                      'manipulability': np.array([math.prod(moving, start=1.0)]),

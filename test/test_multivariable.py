@@ -392,20 +392,89 @@ def test_constant_inertia_estimate_gives_norm_e_below_one_and_tracks_with_alpha(
 
 
 def test_task_space_circle_and_the_pass_near_the_elbow_singularity():
-    """§5.4 on the plant: the tool follows the 0.1 m circle; near q2 = 0 (sigma_min of J small)
-    the damped least squares inverse stays bounded where J^-1 would not."""
-    states = []
+    """§5.4 on the plant: the tool follows the 0.1 m circle; near q2 = 0 (sigma_min of J
+    small) the damped least squares inverse stays bounded where J^-1 would not, and the law
+    says so (once) at the first tick where sigma_min < 3 lambda; the same circle from a bent
+    elbow passes nowhere near and says nothing."""
+    states, warnings = [], []
+
+    def record(plant, controller, k):
+        states.append(dict(controller.last_state))
+        warnings.append(controller.singularity_warning)
     scenario = _scenario('two_link_task_circle')
-    log = run(scenario, 2.6, on_tick=lambda plant, c, k: states.append(dict(c.last_state)))
-    states = states[1:]
+    log = run(scenario, 2.6, on_tick=record)
+    states, warnings = states[1:], warnings[1:]
     error = np.array([np.linalg.norm(s['position_error']) for s in states])
     sigma = np.array([s['sigma_min'][0] for s in states])
     assert error.max() < 0.008 and error[1200:].max() < 0.001  # m
     assert sigma.min() < 0.01  # the pass near the singularity
     lam = scenario.controller['task.damping']
-    assert max(s / (s**2 + lam**2) for s in sigma) <= 1 / (2 * lam) + 1e-9  # |J+| of DLS
+    first = int(np.argmax(sigma < 3 * lam))
+    print(f'sigma_min {sigma[0]:.3g} at the start, {sigma.min():.3g} least; the warning from '
+          f'tick {first}')
+    assert sigma[first] < 3 * lam <= sigma[:first].min(initial=np.inf)
+    assert not any(warnings[:first]) and len(set(warnings[first:])) == 1
+    share = sigma[first]**2 / (sigma[first]**2 + lam**2)
+    assert warnings[first].startswith(f'near a singularity: sigma_min(J) = {sigma[first]:.3g} '
+                                      f'< 3 lambda = {3 * lam:.3g} (the tool at [')
+    assert f'gives {share:.0%} of the task acceleration' in warnings[first]
     assert 1 / sigma.min() > 4 / (2 * lam)  # the plain inverse's gain there
     assert np.abs(np.asarray(log.velocity)).max() < 5.0  # rad/s: joint speeds stay bounded
+    _, bent = build(_scenario('two_link_task_circle', sim={'initial_position': [0.3, 1.2]}))
+    run(_scenario('two_link_task_circle', sim={'initial_position': [0.3, 1.2]}), 2.6,
+        on_tick=lambda plant, c, k: warnings.append(c.singularity_warning))
+    assert warnings[-1] == '' and bent.singularity_warning == ''
+
+
+def test_task_space_error_follows_its_linear_ode_where_j_is_invertible():
+    """§5.4: a_q = J^-1 (a_x - J' q') gives e'' + K_D e' + K_P e = 0 for the tool's error:
+    on the rigid arm in continuous time, with the elbow bent (sigma_min 0.13) and the arm
+    started moving (e(0) = 0, e'(0) = J q'(0)), e(t) = e'(0) t exp(-20 t) (K_P = 400, K_D =
+    40) to solver tolerance (measured 4e-13 m of 2.5e-3) with lambda = 0; the damped inverse
+    (lambda = 0.02) leaves 1.7 % of it (4.3e-5 m: J J+ = s^2/(s^2 + lambda^2) < 1)."""
+    q0, qd0 = np.array([0.3, 1.2]), np.array([0.5, -0.8])
+    deviations = []
+    for lam in (0.0, 0.02):
+        scenario = _scenario('two_link_task_circle', sim={'initial_position': q0.tolist()},
+                             controller={'task.damping': lam})
+        _, controller = build(scenario)
+        dynamics, n = controller.dynamics, 2
+
+        def rhs(t, x):
+            q, qd = x[:n], x[n:]
+            volts = controller.update(_measurement(controller.robot, t, q, qd),
+                                      controller.reference(t), 0.0)
+            assert not controller.last_state['saturated'].any()
+            qdd = np.linalg.solve(dynamics.mass_matrix(q), volts * controller.input_per_volt
+                                  - dynamics.inverse_dynamics(q, qd, np.zeros(n))
+                                  - dynamics.damping @ qd)
+            return np.concatenate([qd, qdd])
+        times = np.linspace(0.0, 0.6, 301)
+        solution = solve_ivp(rhs, (0.0, 0.6), np.r_[q0, qd0], t_eval=times, rtol=1e-11,
+                             atol=1e-12, method='DOP853')
+        error = np.array([controller.task.errors(t, x[:n], x[n:]).position
+                          for t, x in zip(times, solution.y.T)])
+        e_dot0 = (dynamics.frame_kinematics(q0, qd0)[2] @ qd0)[:3]
+        expected = np.stack([theory.computed_torque_error(0.0, v, 20.0, times)
+                             for v in e_dot0], 1)
+        assert np.abs(expected).max() > 2e-3  # a real transient (m)
+        deviations.append(np.abs(error - expected).max())
+        assert controller.singularity_warning == ''
+    print('max |e - e_ODE| with lambda 0, 0.02 [m]:', deviations)
+    assert deviations[0] < 1e-10 and deviations[1] > 1e-5
+    # the damped inverse is J^T (J J^T + lambda^2 I)^-1 (eq 61 with DLS), near q2 = 0 where
+    # lambda matters: the law's a_q against it (a factor 2 in lambda moves it by 40 %)
+    for q2 in (0.05, 0.25):
+        q, qd = np.array([0.3, q2]), np.array([0.2, -0.1])
+        _, controller = build(_scenario('two_link_task_circle',
+                                        sim={'initial_position': q.tolist()}))
+        controller.update(_measurement(controller.robot, 0.0, q, qd), controller.reference(0.0),
+                          0.0)
+        e = controller.task.errors(0.0, q, qd)
+        a_x = e.xdd_d - 400.0 * e.position - 40.0 * e.velocity
+        J, lam = e.jacobian[:3], 0.02
+        expected = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(3), a_x - e.bias[:3])
+        assert controller.last_state['a_q'] == pytest.approx(expected, rel=1e-9, abs=1e-12)
 
 
 def test_arm7_reaches_a_pose_target_in_position_and_orientation():

@@ -233,6 +233,12 @@ class InverseDynamics(ModelBasedController):
         if task is not None:
             task.reset()
 
+    @property
+    def singularity_warning(self) -> str:
+        """In task space, the first pass near a singularity (§5.4); '' when none."""
+        task: TaskTarget | None = getattr(self, 'task', None)
+        return task.singularity_warning if task is not None else ''
+
 
 class RobustInverseDynamics(ModelBasedController):
     """Robust inverse dynamics (§5.5): a_q = q_d'' - K_0 q~ - K_1 q~' + delta_a, delta_a of

@@ -189,7 +189,8 @@ class ControllerNode(Node):
                   'measurement_faults': str(controller.measurement_faults if controller
                                             else 0),
                   'fault': controller.fault if controller else ''}
-        warning = getattr(controller, 'tare_refused', '') if controller else ''
+        warning = (getattr(controller, 'tare_refused', '')
+                   or getattr(controller, 'singularity_warning', '')) if controller else ''
         fields |= {'frozen_ticks': str(controller.frozen_ticks if controller else 0),
                    'resumes': str(controller.resumes if controller else 0),
                    'refused_inputs': ', '.join(f'{k}: {v}' for k, v in
