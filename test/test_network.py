@@ -149,12 +149,15 @@ def test_reciprocal_basis_eq_97_and_invariant_power():
     E = rng.normal(size=(6, 6))
     F_b = nw.reciprocal_basis(E)
     np.testing.assert_allclose(E.T @ F_b, np.eye(6), atol=1e-12)
-    # coordinates: xi = E a, F = F_b c -> power a . c; a change of basis T keeps it
+    # coordinates: xi = E a, F = F_b c -> power a . c; a change of basis T keeps it when the
+    # wrenches change by the reciprocal basis of T (T^-T)
     T = rng.normal(size=(6, 6))
+    T_star = nw.reciprocal_basis(T)
     for _ in range(5):
         xi, F = rng.normal(size=6), rng.normal(size=6)
         power = xi @ F
-        assert (T @ xi) @ (np.linalg.inv(T).T @ F) == pytest.approx(power, rel=1e-10)
+        assert (T @ xi) @ (T_star @ F) == pytest.approx(power, rel=1e-10)
+        assert abs((T @ xi) @ (T @ F) - power) > 1e-3 * abs(power)  # not for any map
         a, c = np.linalg.solve(E, xi), np.linalg.solve(F_b, F)
         assert a @ c == pytest.approx(power, rel=1e-10)
     E[:, 3] = E[:, 0] + E[:, 1]
@@ -236,19 +239,60 @@ def test_selections_match_the_kinematics():
         np.testing.assert_allclose((np.eye(6) - S) @ F, F, atol=1e-15)
 
 
-@pytest.mark.parametrize('task', [nw.peg_in_hole(), nw.crank()])
-def test_admissible_twists_do_no_work_against_constraint_wrenches(task):
+def _peg_motion(rng, r=0.25):
+    """A twist the hole allows the peg (z along it): slide along z, spin about z."""
+    v, w = rng.normal(size=2)
+    return np.array([0.0, 0.0, v, 0.0, 0.0, w])
+
+
+def _peg_reaction(rng, r=0.25):
+    """A wrench the hole can exert on the peg: side forces and tilting moments."""
+    f_x, f_y, n_x, n_y = rng.normal(size=4)
+    return np.array([f_x, f_y, 0.0, n_x, n_y, 0.0])
+
+
+def _crank_motion(rng, r=0.25):
+    """The handle, r x_c from the crank axis (parallel to z), turning at alpha' and spinning
+    freely at phi': its velocity omega x (r x_c), its angular velocity (alpha' + phi') z."""
+    alpha_dot, phi_dot = rng.normal(size=2)
+    omega = np.array([0.0, 0.0, alpha_dot])
+    return np.concatenate([np.cross(omega, [r, 0.0, 0.0]), omega + [0.0, 0.0, phi_dot]])
+
+
+def _crank_reaction(rng, r=0.25):
+    """What the crank's bearing and the handle's pin resist: all but f_y (it turns the crank)
+    and n_z (the handle spins)."""
+    f_x, f_z, n_x, n_y = rng.normal(size=4)
+    return np.array([f_x, 0.0, f_z, n_x, n_y, 0.0])
+
+
+@pytest.mark.parametrize('task, motion, reaction', [
+    (nw.peg_in_hole(), _peg_motion, _peg_reaction),
+    (nw.crank(), _crank_motion, _crank_reaction)], ids=['peg_in_hole', 'crank'])
+def test_admissible_twists_do_no_work_against_constraint_wrenches(task, motion, reaction):
+    """§6.3: the twists the mechanism allows (from its kinematics, not from S) do no work
+    against the wrenches the task's force selection I - S admits, and the twists S admits do
+    none against the wrenches the mechanism exerts -- in any frame (eq 98, the project's
+    transforms). Each direction fails for a wrong S (an axis moved from motion to force:
+    checked below) -- what xi = S x, F = (I - S) y alone could not, for any 0/1 S."""
     rng = np.random.default_rng(5)
-    S, S_f = task.selection(), task.force_selection()
     R, p = Rotation.random(random_state=rng).as_matrix(), rng.normal(size=3)
     Ad, Ad_star = nw.twist_transform(R, p), nw.wrench_transform(R, p)
-    for _ in range(10):
-        xi, F = S @ rng.normal(size=6), S_f @ rng.normal(size=6)
-        assert abs(xi @ F) < 1e-12
-        assert abs((Ad @ xi) @ (Ad_star @ F)) < 1e-10  # in any frame (eq 98)
-    # the claim can fail: a twist outside range(S) does work against some constraint wrench
-    violating, F = rng.normal(size=6), S_f @ rng.normal(size=6)
-    assert abs(violating @ F) > 1e-3
+
+    def worst(S):
+        work = []
+        for _ in range(10):
+            pairs = ((motion(rng), (np.eye(6) - S) @ rng.normal(size=6)),
+                     (S @ rng.normal(size=6), reaction(rng)))
+            for xi, F in pairs:
+                work += [abs(xi @ F), abs((Ad @ xi) @ (Ad_star @ F))]
+        return max(work)
+    assert worst(task.selection()) < 1e-10
+    assert task.force_selection() == pytest.approx(np.eye(6) - task.selection(), abs=0.0)
+    for axis in range(6):  # every other selection with one axis swapped does work
+        wrong = task.selection().copy()
+        wrong[axis, axis] = 1.0 - wrong[axis, axis]
+        assert worst(wrong) > 1e-3
 
 
 def test_constraints_are_validated():
@@ -275,17 +319,24 @@ def test_constraints_are_validated():
 # ------------------------------------------------------------------- impedance control (§7.4)
 
 def test_apparent_mass_example_2_by_simulation():
-    M, m, F = 2.0, 3.0, 1.0
-
-    def rhs(t, x):
-        u = -m * F
-        return [x[1], (u - F) / M]
-    t = np.linspace(0.0, 1.0, 11)
-    x = solve_ivp(rhs, (0.0, 1.0), [0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12).y[0]
-    acceleration = np.polyfit(t, x, 2)[0] * 2.0
-    assert acceleration == pytest.approx(-2.0, rel=1e-8)
-    assert -F / acceleration == pytest.approx(nw.apparent_mass(M, m), rel=1e-8)
-    assert nw.apparent_mass(M, m) == 0.5
+    """Example 2: M x'' = u - F under the force feedback u = -m F shows m' = M/(1 + m). The
+    feedback is the project's impedance law (eqs 104-111 on a point mass: u = M a_X + F with
+    a_X of impedance_acceleration, B_d = K_d = 0), which is u = -(M/M_d - 1) F: integrated,
+    the mass accelerates as -F/m' with m' = apparent_mass(M, M/M_d - 1) = M_d -- for the
+    checklist's M = 2, m = 3: m' = 0.5, x'' = -2."""
+    M, F = 2.0, 1.0
+    for M_d in (0.5, 4.0):
+        def rhs(t, x):
+            a_x = nw.impedance_acceleration(0.0, x[0], x[1], M_d, 0.0, 0.0, F)
+            u = M * a_x + F  # eq 104 with the force fed back
+            return [x[1], (u - F) / M]
+        t = np.linspace(0.0, 1.0, 11)
+        x = solve_ivp(rhs, (0.0, 1.0), [0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12).y[0]
+        acceleration = np.polyfit(t, x, 2)[0] * 2.0
+        m = M / M_d - 1.0  # the feedback gain the law applies
+        assert -F / acceleration == pytest.approx(nw.apparent_mass(M, m), rel=1e-8)
+        assert nw.apparent_mass(M, m) == pytest.approx(M_d, rel=1e-12)
+    assert nw.apparent_mass(2.0, 3.0) == 0.5 and acceleration == pytest.approx(-F / 4.0)
     with pytest.raises(GainError):
         nw.apparent_mass(M, -1.0)
 
