@@ -545,14 +545,34 @@ def test_observer_update_is_exact_for_a_resting_plant():
 
 
 def test_separation_principle():
-    A, Bv, Kf = _placed_system()
+    """§4: the loop plant + observer + state feedback has the spectrum eig(A - B k) U
+    eig(A - l C). Identified from the project's objects -- DiscreteObserver on theta_m and
+    StateFeedback with k of place_poles_discrete, sampled every 1 ms, against the exact ZOH
+    plant (zoh_discretize) -- by least squares on one step from 16 random (x, x_hat), not
+    from a block matrix of the test's: eig = exp(p dt) of both sets to 1e-9 (the sampled
+    design makes it exact). An observer correcting with + C x_hat, or k halved, moves them."""
+    A, Bv = an.flexible_joint_ss(JL, BL, JM, BM, K)
     C = np.array([[0.0, 0.0, 1.0, 0.0]])
-    L = an.observer_gain(A, C, [-50.0, -60.0, -70.0, -80.0])
-    closed = np.block([[A, -Bv @ Kf], [L @ C, A - Bv @ Kf - L @ C]])
-    expected = np.concatenate([np.linalg.eigvals(A - Bv @ Kf), np.linalg.eigvals(A - L @ C)])
-    np.testing.assert_allclose(np.sort(np.linalg.eigvals(closed).real), np.sort(expected.real),
-                               rtol=1e-6)
-    np.testing.assert_allclose(np.linalg.eigvals(closed).imag, 0.0, atol=1e-6)
+    poles, observer_poles = [-10.0, -20.0, -30.0, -40.0], [-50.0, -60.0, -70.0, -80.0]
+    dt = 1e-3
+    Ad, Bd = an.zoh_discretize(A, Bv, dt)
+    feedback = an.StateFeedback(an.place_poles_discrete(A, Bv, poles, dt), 0.0)
+    observer = an.DiscreteObserver(A, Bv, C, np.array(observer_poles), dt)
+    rng = np.random.default_rng(4)
+    before, after = [], []
+    for _ in range(16):  # one step from each of 16 random (x, x_hat)
+        x = rng.normal(size=4) * [1.0, 10.0, 1.0, 10.0]
+        observer.reset(rng.normal(size=4) * [1.0, 10.0, 1.0, 10.0])
+        before.append(np.concatenate([x, observer.x_hat]))
+        u = feedback.command(observer.x_hat, 0.0)
+        observer.update(u, C @ x)
+        after.append(np.concatenate([Ad @ x + Bd @ u, observer.x_hat]))
+    phi = np.linalg.lstsq(np.array(before), np.array(after), rcond=None)[0].T
+    assert np.abs(np.array(after) - np.array(before) @ phi.T).max() < 1e-10  # linear
+    z = np.linalg.eigvals(phi)
+    assert np.abs(z.imag).max() < 1e-9
+    expected = np.exp(np.array(poles + observer_poles) * dt)
+    assert np.sort(z.real) == pytest.approx(np.sort(expected), abs=1e-9)
 
 
 def test_observer_based_feedback_tracks_the_reference():
