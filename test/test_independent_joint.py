@@ -263,3 +263,76 @@ def test_sampled_loop_tends_to_the_continuous_poles_as_dt_shrinks(nominal):
         gaps.append(abs(dominant - continuous))
     assert gaps[0] > gaps[1] > gaps[2]
     assert gaps[2] < 0.01 * abs(continuous) + 1e-3
+
+
+def _step(seconds, **values):
+    """A 0.01 rad step at the joint (1 rad at the motor: no saturation) on the single link."""
+    scenario = pid_scenario(**values, **{'reference.type': 'step', 'reference.amplitude': [0.01],
+                                         'reference.start_time': 0.0})
+    log = run(scenario, seconds)
+    return np.asarray(log.time), np.asarray(log.position)[:, 0], scenario
+
+
+def _sampled_poles(scenario):
+    """The dominant poles of the digital loop as JointPID runs it (its sampled_loop: ZOH,
+    count-difference velocity), as s = log(z)/dt; and the law's gains and nominal model."""
+    from robot_control.runner import build
+    _, controller = build(scenario)
+    k_p, k_d, k_i = (g[0] for g in controller.gains(controller.values))
+    model = controller.nominal_models(controller.values)[0]
+    z = np.linalg.eigvals(JointPID.sampled_loop(model, k_p, k_d, k_i, 1e-3, 0.0))
+    z = z[np.argsort(-np.abs(z))][:2].astype(complex)
+    return np.log(z) / 1e-3, (k_p, k_d), model
+
+
+def test_p_control_poles_measured_on_the_plant_are_those_of_js2_bs_kp(nominal):
+    """§3.4: u = k_p (theta_d - theta) closes J s^2 + B s + k_p: k_p = 0.003 on the single
+    link gives the real poles -13.06 and -135.4 1/s (omega_n^2 = k_p/J their product, -B/J
+    their sum). Fitted to the step response of JointPID on the MuJoCo plant: the slow pole
+    within 2 % of them and of the digital loop's (JointPID.sampled_loop; measured +0.8 %),
+    the fast one, a 30 ms transient the fit sees less well, within 10 % (measured -6.9 %).
+    k_p halved or doubled moves the slow pole by 50 % or more."""
+    from scipy.optimize import curve_fit
+    J, B = nominal
+    k_p = 0.003
+    t, y, scenario = _step(0.5, k_p=[k_p], k_d=[0.0], k_i=[0.0])
+    poles = np.sort(np.roots([J, B, k_p]).real)
+    assert poles == pytest.approx([-135.4, -13.06], abs=0.05)
+    assert np.prod(poles) == pytest.approx(k_p / J) and np.sum(poles) == pytest.approx(-B / J)
+
+    def free(t, a, p1, b, p2):
+        return a * np.exp(p1 * t) + b * np.exp(p2 * t)
+    late = t > 0.002
+    fit = curve_fit(free, t[late], 0.01 - y[late], p0=[0.01, -10.0, -0.002, -100.0])[0]
+    measured = np.sort([fit[1], fit[3]])
+    sampled = np.sort(_sampled_poles(scenario)[0].real)
+    print('P control poles [1/s]: continuous', poles, 'digital loop', sampled, 'measured',
+          measured)
+    assert measured[1] == pytest.approx(poles[1], rel=0.02)
+    assert measured[1] == pytest.approx(sampled[1], rel=0.02)
+    assert measured[0] == pytest.approx(poles[0], rel=0.1)
+
+
+def test_pd_design_omega_n_and_zeta_measured_on_the_plants_step_response():
+    """§3.5: design.omega_n = 40, design.zeta = 0.5 (k_p = J omega_n^2, k_d = 2 zeta omega_n J
+    - B, derivative on the measurement so theta/theta_d = k_p / (J s^2 + (B + k_d) s + k_p))
+    on the MuJoCo plant: zeta from the overshoot, omega_n from the peak time of JointPID's
+    step response -- within 5 % and 10 % of the design (measured -3.9 %, -6.4 %: the 1 ms
+    hold and the count-difference velocity), within 3 % of the digital loop's (JointPID's
+    sampled_loop: 37.95, 0.466; measured +1.3 %, +0.4 %). k_p off by 2 moves omega_n by 41 %."""
+    t, y, scenario = _step(0.4, **{'design.omega_n': [40.0], 'design.zeta': [0.5],
+                                   'derivative_on': 'measurement'})
+    peak = int(np.argmax(y))
+    i = slice(peak - 1, peak + 2)  # the peak time between samples: a parabola through three
+    a, b, _ = np.polyfit(t[i] - t[peak], y[i], 2)
+    peak_time, peak_value = t[peak] - b / (2 * a), np.polyval([a, b, _], -b / (2 * a))
+    log_overshoot = np.log(peak_value / y[-1] - 1.0)
+    zeta = -log_overshoot / np.sqrt(np.pi**2 + log_overshoot**2)
+    omega_n = np.pi / (peak_time * np.sqrt(1 - zeta**2))
+    sampled, _, _ = _sampled_poles(scenario)
+    print(f'omega_n, zeta: designed 40, 0.5; digital loop {abs(sampled[0]):.4g}, '
+          f'{-sampled[0].real / abs(sampled[0]):.3g}; measured {omega_n:.4g}, {zeta:.3g}')
+    assert y[-1] == pytest.approx(0.01, rel=0.01)
+    assert omega_n == pytest.approx(40.0, rel=0.05) and zeta == pytest.approx(0.5, rel=0.1)
+    assert omega_n == pytest.approx(abs(sampled[0]), rel=0.03)
+    assert zeta == pytest.approx(-sampled[0].real / abs(sampled[0]), rel=0.03)
