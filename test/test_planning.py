@@ -387,3 +387,100 @@ def test_plot_plan_writes_the_cspace_and_workspace_png(plans, checkers, tmp_path
         assert outline.shape[1] == 2 and len(outline) >= 4
     arm7 = plans['arm7', 'prm'][0][2]
     assert plot_plan(arm7, checkers['arm7'], tmp_path / 'arm7.png').stat().st_size > 10_000
+
+
+# --------------------------------------------------------------------------------------------
+# The planners' parameters as the notes define them (issue 26: checks that can fail)
+# --------------------------------------------------------------------------------------------
+
+def test_potential_field_repulsive_term_is_half_eta_inverse_distance_squared(checkers):
+    """§4: U(q) = 1/2 k_a |q - q_goal|^2 + 1/2 eta (1/rho - 1/rho_0)^2 (rho < rho_0, else no
+    repulsive term), rho the clearance. repulsive_potential is that term (0 beyond rho_0, its
+    value and slope 0 at rho_0); and the planner's first move from a start 0.060 m from an
+    obstacle is -step grad U / |grad U| of U written here (central differences, as the
+    planner's): the repulsive term turns it by 20 degrees there, so eta doubled or the square
+    dropped turns the move (cosine to 1e-6)."""
+    from robot_control.planning.planners import repulsive_potential
+    eta, rho_0 = 0.002, 0.08
+    for rho in (0.01, 0.04, 0.079):
+        assert repulsive_potential(rho, eta, rho_0) == pytest.approx(
+            0.5 * eta * (1 / rho - 1 / rho_0)**2, rel=1e-12)
+    assert repulsive_potential(rho_0, eta, rho_0) == 0.0 == repulsive_potential(0.5, eta, rho_0)
+    assert repulsive_potential(rho_0 - 1e-6, eta, rho_0) < 1e-9  # continuous, flat at rho_0
+    checker = checkers['two_link_arm']
+    start, goal = np.array([1.44296773, -2.03791584]), np.array([0.3, -1.2])
+    clearance = checker.distance(start, distmax=1.0) - checker.margin
+    assert clearance == pytest.approx(0.060, abs=5e-4)
+
+    def U(q, eta=eta):
+        rho = checker.distance(q, distmax=1.0) - checker.margin
+        return 0.5 * float((q - goal) @ (q - goal)) + (
+            0.5 * eta * (1 / rho - 1 / rho_0)**2 if rho < rho_0 else 0.0)
+
+    def direction(eta):
+        h = 1e-3
+        grad = np.array([(U(start + h * e, eta) - U(start - h * e, eta)) / (2 * h)
+                         for e in np.eye(2)])
+        return -grad / np.linalg.norm(grad)
+    result = potential_field(checker, start, goal, np.random.default_rng(0))
+    assert result.success
+    move = result.path[1] - result.path[0]
+    assert np.linalg.norm(move) == pytest.approx(0.1, rel=1e-12)  # the step
+    move = move / np.linalg.norm(move)
+    assert move @ direction(eta) == pytest.approx(1.0, abs=1e-6)
+    turn = math.degrees(math.acos(direction(eta) @ direction(0.0)))
+    print(f'first move turned {turn:.3g} deg by the repulsive term; with 2 eta '
+          f'{math.degrees(math.acos(min(1.0, direction(eta) @ direction(2 * eta)))):.3g} deg')
+    assert turn > 5.0 and move @ direction(2 * eta) < 1.0 - 1e-4
+
+
+def test_potential_field_walks_out_of_local_minima_in_steps(plans, checkers):
+    """§4, potential field + random walk: on the two-link queries the descent stalls and the
+    planner walks (random_walks > 0 on most queries, none where the descent goes straight
+    through); every move of the path, descent or walk, is at most one step (0.1 rad: a
+    factor 2 in the walk's or the descent's step fails), the last one (to the goal) at most
+    the goal radius (0.6 rad)."""
+    walks = []
+    for _, _, result in plans['two_link_arm', 'potential_field']:
+        moves = np.linalg.norm(np.diff(result.path, axis=0), axis=1)
+        assert moves[:-1].max() <= 0.1 * (1 + 1e-12) and moves[-1] <= 0.6
+        walks.append(result.extra['random_walks'])
+    print('random walks per query:', walks)
+    assert sum(w > 0 for w in walks) >= len(walks) // 2 and min(walks) == 0
+    walked = [r for _, _, r in plans['two_link_arm', 'potential_field']
+              if r.extra['random_walks'] > 0][0]
+    assert len(walked.path) > 2 * np.linalg.norm(walked.path[-1] - walked.path[0]) / 0.1
+
+
+def test_prm_joins_each_sample_to_its_k_nearest(checkers):
+    """§4, PRM: every sample is joined to its k nearest samples (brute force here, not the
+    planner's cKDTree) and to no other -- an edge is among the k nearest of one of its ends;
+    k - 1 or k + 1 neighbours fail."""
+    checker = checkers['two_link_arm']
+    k = 6
+    roadmap = ProbabilisticRoadmap(checker, np.random.default_rng(8), 60, k)
+    nodes = roadmap.nodes
+    distances = np.linalg.norm(nodes[:, None, :] - nodes[None, :, :], axis=2)
+    np.fill_diagonal(distances, np.inf)
+    nearest = [set(np.argsort(row)[:k].tolist()) for row in distances]
+    expected = {(min(i, j), max(i, j)) for i in range(len(nodes)) for j in nearest[i]}
+    assert set(roadmap.edges) == expected
+    for (i, j), (length, verdict) in roadmap.edges.items():
+        assert length == pytest.approx(distances[i, j], rel=1e-12)
+        assert verdict == checker.segment_free(nodes[i], nodes[j], check_ends=False)
+
+
+@pytest.mark.parametrize('planner', [rrt, rrt_connect])
+def test_rrt_edges_are_at_most_the_step_eta(checkers, planner):
+    """§4, RRT (goal bias, step eta): every edge of the tree's path is at most eta = 0.3 rad
+    and those that steered to a sample further away exactly eta (most: a factor 2 in the
+    steering fails either way)."""
+    checker = checkers['two_link_arm']
+    eta, edges = 0.3, []
+    for i, (start, goal) in enumerate(checker.blocked_queries(4, seed=21)):
+        result = planner(checker, start, goal, np.random.default_rng(i), step_size=eta)
+        assert result.success, result.message
+        edges += np.linalg.norm(np.diff(result.path, axis=0), axis=1).tolist()
+    edges = np.array(edges)
+    assert edges.max() <= eta * (1 + 1e-12)
+    assert np.mean(np.abs(edges - eta) < 1e-9) > 0.6

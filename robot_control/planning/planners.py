@@ -107,6 +107,16 @@ class _Run:
 # Potential field + random walk
 # --------------------------------------------------------------------------------------------
 
+def repulsive_potential(d: float, gain: float, influence: float) -> float:
+    """The repulsive term of the potential field, 1/2 eta (1/rho - 1/rho_0)^2 within the
+    influence distance rho_0 of an obstacle and 0 beyond it (notes §4); rho = ``d`` [m], the
+    clearance (at least 0.1 mm: the term is finite on the margin), eta = ``gain``."""
+    if d >= influence:
+        return 0.0
+    d = max(d, 1e-4)
+    return 0.5 * gain * (1.0 / d - 1.0 / influence) ** 2
+
+
 def potential_field(checker: CollisionChecker, start: ArrayLike, goal: ArrayLike,
                     rng: np.random.Generator, *, step: float = 0.1,
                     attractive_gain: float = 1.0, repulsive_gain: float = 0.002,
@@ -138,10 +148,7 @@ def potential_field(checker: CollisionChecker, start: ArrayLike, goal: ArrayLike
         return checker.distance(q, distmax=influence + 1.0) - checker.margin
 
     def repulsive(d: float) -> float:
-        if d >= influence:
-            return 0.0
-        d = max(d, 1e-4)
-        return 0.5 * repulsive_gain * (1.0 / d - 1.0 / influence) ** 2
+        return repulsive_potential(d, repulsive_gain, influence)
 
     def potential(q: np.ndarray) -> float:
         return 0.5 * attractive_gain * float(np.dot(q - q_goal, q - q_goal)) + repulsive(
