@@ -1,20 +1,40 @@
 """Multivariable control I (notes §5.1-5.5, CHECKLIST §5): the project's controllers on the
 rigid model (to solver tolerance) and on the full motor plant (within stated tolerances).
 
-Issue 26 item 6 (checks that can fail), the cases here:
+Issue 26 item 6 (checks that could not fail, made to fail when the claim breaks); each test
+was run against a perturbed project (a gain, rho, eps or sign changed) and failed:
 
-========================================  ================================================
-case                                      test
-========================================  ================================================
-robust radius (was 0.02 vs 9.49)          test_continuous_robust_error_is_the_boundary_
-                                          layers_linear_response (rigid 1 %, plant 10 %)
-discontinuous law reported eps's radius   test_robust_laws_against_a_30_percent_payload_error
-V' <= -e^T Q e for the robust law         test_robust_lyapunov_derivative_along_a_run_...
-M~ = M_hat - M, E = M^-1 M_hat - I (e14)  test_uncertainty_eta_has_the_sign_of_errata_14
-M_hat = 2/(M_up + M_low) I, |E| < 1       test_constant_inertia_estimate_gives_norm_e_...
-delta = sqrt(eps rho / (2 lambda_min Q))  test_robust_ultimate_bound_is_the_sup_of_...
-task error's linear ODE, the warning      test_task_space_error_follows_its_linear_ode_...
-========================================  ================================================
+=====================================  ==========================================================
+case                                   test (module)
+=====================================  ==========================================================
+robust radius (was 0.02 vs 9.49)       test_continuous_robust_error_is_the_boundary_layers_...
+discontinuous law reported eps's ball  test_robust_laws_against_a_30_percent_payload_error
+delta of §5.5.1 (factor 2)             test_robust_ultimate_bound_is_the_sup_of_what_the_...
+V' <= -e^T Q e, robust law             test_robust_lyapunov_derivative_along_a_run_is_at_...
+M~ = M_hat - M, E (errata 14)          test_uncertainty_eta_has_the_sign_of_errata_14
+M_hat = 2/(M_up + M_low) I (eq 72)     test_constant_inertia_estimate_gives_norm_e_below_...
+task error's linear ODE (§5.4)         test_task_space_error_follows_its_linear_ode_where_...
+singularity warning (§5.4)             test_task_space_circle_and_the_pass_near_the_elbow_...
+robust passivity (was 0.031 vs 39.1)   test_robust_passivity_error_is_the_boundary_layers_...
+                                       (test_passivity)
+factor 4 of errata 19                  test_robust_passivity_leaves_at_most_eps_rho_over_4_...
+                                       (test_passivity)
+adaptive pendulum bound                test_checklist_pendulum_passivity_adaptive_bound_and_...
+                                       (test_adaptive, commit 4ba62aa)
+apparent mass, reciprocal basis,       test_apparent_mass_example_2_by_simulation, test_
+admissible twists (§6-7)               reciprocal_basis_eq_97_..., test_admissible_twists_...
+                                       (test_network)
+separation principle (§4)              test_separation_principle (test_analysis)
+B of eq 55 from the MJCF               test_b_of_eq_55_is_the_formula_of_the_mjcfs_motor_...
+                                       (test_dynamics)
+P-control poles (§3.4), omega_n and    test_p_control_poles_measured_on_the_plant_..., test_pd_
+zeta on JointPID's loop (§3.5)         design_omega_n_and_zeta_measured_...
+                                       (test_independent_joint)
+potential field, PRM, RRT (§4)         test_potential_field_repulsive_term_..., test_potential_
+                                       field_walks_..., test_prm_joins_each_sample_to_its_k_
+                                       nearest, test_rrt_edges_are_at_most_the_step_eta
+                                       (test_planning)
+=====================================  ==========================================================
 """
 
 import numpy as np
@@ -29,6 +49,7 @@ from robot_control.errors import GainError
 from robot_control.runner import build, run, run_parameters
 from robot_control.scenario import load_scenario
 from robot_control.signals import Measurement
+from robot_control.tuning import analyze
 
 from conftest import CONFIG
 
@@ -189,6 +210,12 @@ def test_robust_laws_against_a_30_percent_payload_error():
     assert continuous[-1]['predicted_radius'][0] == pytest.approx(radius, rel=1e-12)
     assert max(s['error_norm'][0] for s in continuous) < radius
     assert all(s['predicted_radius'][0] == 0.0 for s in discontinuous)  # was eps's 9.49
+    lines = '\n'.join(analyze(_scenario('two_link_payload_robust', controller={
+        'law': 'discontinuous'})))
+    assert "robust (discontinuous, eq 69): rho(0) = 20; V' <= -e^T Q e" in lines
+    assert 'no ultimate ball' in lines and 'predicted ultimate radius' not in lines
+    assert f'predicted ultimate radius of |e| = {radius:.4g}' in '\n'.join(
+        analyze(_scenario('two_link_payload_robust')))
 
     def reversals_per_second(states):
         """Sign changes of delta_a at full scale (|delta_a| >= rho/2 on both sides)."""
