@@ -60,7 +60,7 @@ def _measurement(robot, t, q, qd):
                        np.zeros(n), np.zeros(n), np.zeros(n), None)
 
 
-def _rigid_closed_loop(controller, t_end, q0, points=400, plant=None, rtol=1e-11):
+def _rigid_closed_loop(controller, t_end, q0, points=400, plant=None, rtol=1e-11, qd0=None):
     """Eq 55 on the controller's own (exact) model, M q'' + C q' + B q' + g = u, closed by
     ``controller.update`` evaluated continuously; u = V r K_m / R (no saturation reached).
     ``plant``: another RigidBodyDynamics as the arm (the model then is wrong)."""
@@ -78,8 +78,9 @@ def _rigid_closed_loop(controller, t_end, q0, points=400, plant=None, rtol=1e-11
                               - dynamics.damping @ qd)
         return np.concatenate([qd, qdd])
     times = np.linspace(0.0, t_end, points)
-    solution = solve_ivp(rhs, (0.0, t_end), np.concatenate([q0, np.zeros(n)]), t_eval=times,
-                         rtol=rtol, atol=1e-12, method='DOP853')
+    start = np.concatenate([q0, np.zeros(n) if qd0 is None else qd0])
+    solution = solve_ivp(rhs, (0.0, t_end), start, t_eval=times, rtol=rtol, atol=1e-12,
+                         method='DOP853')
     return times, solution.y[:n].T, solution.y[n:].T
 
 
@@ -262,22 +263,26 @@ def test_continuous_robust_error_is_the_boundary_layers_linear_response():
     law is linear, delta_a = -(rho/eps) B^T P e, and q~ is the response of
     q~'' + (K_1 + g P_22) q~' + (K_0 + g P_12) q~ = (I + E)^-1 eta (g = rho/eps = 4000: the
     layer adds 2000 to K_0 = 400) to the eta the model error makes along the reference. On
-    the rigid arm in continuous time the per-joint RMS of q~ is that response's within 1 %
-    (measured 0.3 %, 0.1 %); on the motor plant within 10 % (measured +0.9 %, -7.8 %: the 1 ms
-    hold). The ball the law reports is 9.49 against |e| <= 0.022; this is the tight check: eps
-    or rho off by 2 moves the RMS by 70 % or 45 %, K_0 off by 2 by 8 % (the rigid check)."""
+    the rigid arm in continuous time, started on the reference, the per-joint RMS of q~ over
+    1 s is that response's within 1 % (and q~ within 3 % of max |q~| at every instant); on
+    the motor plant the RMS over the last sine period within 10 % (measured +0.9 %, -7.8 %:
+    the 1 ms hold). Measured on the rigid arm: RMS -0.1 %, +0.2 %, q~ within 2.1 % and 2.2 %.
+    The ball the law reports is 9.49 against |e| <= 0.022; this is the tight check: eps or
+    rho off by 2 moves the RMS by 70 % or 45 %, K_0 off by 2 by 8 % (the rigid check)."""
     scenario = _scenario('two_link_payload_robust')
     plant, controller = build(scenario)
     arm = RigidBodyDynamics(plant.description)  # the plant's arm, 0.5 kg at the tool
-    times, q, _ = _rigid_closed_loop(controller, 2.6, np.array([0.3, -0.3]), points=2601,
-                                     plant=arm, rtol=1e-9)
+    ref = controller.reference(0.0)  # started on the reference: e(0) = 0, as predicted
+    times, q, _ = _rigid_closed_loop(controller, 1.0, ref.position, points=1001, plant=arm,
+                                     rtol=1e-9, qd0=ref.velocity)
     assert controller.last_state['boundary_layer'][0] == 1.0
     error = q - np.array([controller.reference(t).position for t in times])
     predicted = _boundary_layer_response(controller, _forcing(controller, arm, times), times)
-    late = times >= 0.5  # the slow pole -20/s: e^-10 of the start gone
-    rms, rms_predicted = (np.sqrt((x[late]**2).mean(0)) for x in (error, predicted))
-    print('rigid: RMS q~ per joint', rms, 'predicted', rms_predicted)
+    rms, rms_predicted = (np.sqrt((x**2).mean(0)) for x in (error, predicted))
+    print('rigid: RMS q~ per joint', rms, 'predicted', rms_predicted, 'max |difference|',
+          np.abs(error - predicted).max(0))
     assert rms == pytest.approx(rms_predicted, rel=0.01)
+    assert np.all(np.abs(error - predicted).max(0) < 0.03 * np.abs(error).max(0))
     states = []
     log = run(scenario, 3.0, on_tick=lambda plant, c, k: states.append(dict(c.last_state)))
     t = np.asarray(log.time)
@@ -298,7 +303,7 @@ def test_robust_ultimate_bound_is_the_sup_of_what_the_layer_leaves():
     _, controller = build(_scenario('two_link_payload_robust'))
     rho, eps = 20.0, controller.values['epsilon']
     direction = np.array([0.6, -0.8])
-    norms = np.linspace(0.0, 3 * eps, 30001)
+    norms = np.linspace(0.0, 3 * eps, 3001)  # eps/2 is one of them
     left = [2 * (w * direction) @ (theory.robust_correction(w * direction, rho, eps)
                                    + rho * direction) for w in norms]
     delta, _ = theory.ultimate_bound(controller.P, controller.Q, rho, eps)

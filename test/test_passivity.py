@@ -268,7 +268,7 @@ def test_robust_passivity_leaves_at_most_eps_rho_over_4_the_factor_of_errata_19(
     rho, eps = controller.rho, controller.epsilon
     direction = np.zeros(len(controller.theta_0))
     direction[[0, 3]] = 0.6, -0.8
-    norms = np.linspace(0.0, 3 * eps, 30001)
+    norms = np.linspace(0.0, 3 * eps, 3001)  # eps/2 is one of them
     left = [(w * direction) @ (rho * direction
                                + theory.robust_correction(w * direction, rho, eps))
             for w in norms]
