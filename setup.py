@@ -20,6 +20,7 @@ NODES = [
     'passivity_controller = robot_control.nodes.passivity_controller:main',
     'adaptive_controller = robot_control.nodes.adaptive_controller:main',
     'impedance_controller = robot_control.nodes.impedance_controller:main',
+    'tuner = robot_control.nodes.tuner:main',
 ]
 
 setup(
@@ -33,6 +34,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
         ('share/' + PACKAGE + '/config/studies', glob('config/studies/*.yaml')),
+        ('share/' + PACKAGE + '/config/tuning', glob('config/tuning/*.yaml')),
         ('share/' + PACKAGE + '/config/rosbag2', glob('config/rosbag2/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.launch.py')),
     ],
@@ -51,11 +53,13 @@ setup(
     ],
     extras_require={
         'test': ['pytest>=7', 'pytest-xdist>=3', 'ruff>=0.5', 'mypy>=1.8', 'imageio>=2.9',
-                 'imageio-ffmpeg>=0.4', 'ray>=2.9'],
+                 'imageio-ffmpeg>=0.4', 'ray>=2.9', 'optuna>=4.0'],
         # robot-control video BAG -o run.mp4 (a GIF or PNG needs neither)
         'video': ['imageio>=2.9', 'imageio-ffmpeg>=0.4'],
         # robot-control study --engine ray (a Ray cluster: local, or ray start --head / --address)
         'ray': ['ray>=2.9'],
+        # robot-control tune and the tuner node (Optuna: samplers, SQLite storage, plots)
+        'tune': ['optuna>=4.0'],
         # what a source-built ROS 2 Jazzy needs from this venv (ros2cli, launch), and colcon
         'ros': ['lark', 'packaging', 'psutil', 'argcomplete', 'colcon-common-extensions'],
         # bench/bench_planning.py compares the planners with OMPL's

@@ -8,6 +8,7 @@
     robot-control urdf ROBOT [-o FILE]
     robot-control video BAG [-o OUT.mp4|.gif|.png] [--params CONFIG.yaml] [--at S] [--size WxH]
     robot-control study STUDY.yaml --out RESULTS.parquet | study show | study plot
+    robot-control tune TUNE.yaml --out DIR [--engine pool|ray] [--workers N] [--resume]
 """
 
 from __future__ import annotations
@@ -366,6 +367,11 @@ def _study(args: argparse.Namespace) -> int:
     return study_main((['-h'] if args.study_help else []) + args.arguments)
 
 
+def _tune(args: argparse.Namespace) -> int:
+    from robot_control.tune.cli import main as tune_main
+    return tune_main((['-h'] if args.tune_help else []) + args.arguments)
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='robot-control', description=__doc__.splitlines()[0])
@@ -446,6 +452,12 @@ def parser() -> argparse.ArgumentParser:
     study_p.add_argument('-h', '--help', action='store_true', dest='study_help')
     study_p.add_argument('arguments', nargs=argparse.REMAINDER)
     study_p.set_defaults(func=_study)
+    tune_p = sub.add_parser('tune', add_help=False, help='search gains with Optuna inside the '
+                            "controller's stability check (robot-control tune -h; "
+                            'docs/tuning.md)')
+    tune_p.add_argument('-h', '--help', action='store_true', dest='tune_help')
+    tune_p.add_argument('arguments', nargs=argparse.REMAINDER)
+    tune_p.set_defaults(func=_tune)
     return top
 
 

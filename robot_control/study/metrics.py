@@ -377,6 +377,68 @@ def force_error(run: RunRecord) -> Value:
     return None if force is None or target is None else float(np.mean(force) - target)
 
 
+def _final_force(run: RunRecord, force: np.ndarray) -> float:
+    """The steady |F|: the mean over the window's last ``options.force_settle`` seconds (default
+    its last tenth)."""
+    span = run.option('force_settle')
+    if span is None:
+        span = 0.1 * (run.time[-1] - run.time[0])
+    return float(np.mean(force[run.time >= run.time[-1] - float(span) - 1e-12]))
+
+
+@metric('force_overshoot', '%', 'largest |F| above the steady |F| (the mean over the last '
+        'options.force_settle s of the window, default its last tenth), in % of it')
+def force_overshoot(run: RunRecord) -> Value:
+    """(max |F| - F_ss) / F_ss x 100 over the window; null without a steady force."""
+    force = _force(run)
+    if force is None:
+        return None
+    final = _final_force(run, force)
+    if final <= 1e-9:
+        return None
+    return float(max(0.0, (np.max(force) - final) / final * 100.0))
+
+
+@metric('force_settling_time', 's', 'from the window start until |F| stays within '
+        'options.force_band (default 5 %) of the steady |F| (null: never settled)')
+def force_settling_time(run: RunRecord) -> Value:
+    """Sim time from the window's start after which |F| stays in the band around F_ss."""
+    force = _force(run)
+    if force is None:
+        return None
+    final = _final_force(run, force)
+    if final <= 1e-9:
+        return None
+    outside = np.nonzero(np.abs(force - final) > float(run.option('force_band', 0.05)) * final)[0]
+    if not len(outside):
+        return 0.0
+    if outside[-1] == len(force) - 1:
+        return None
+    return float(run.time[outside[-1] + 1] - run.time[0])
+
+
+@metric('itae', 'rad.s^2', 'integral of (t - t_0) |q_d - q| dt (largest of the joints), over '
+        'each of options.itae_segments {name: [t_0, t_1]} (columns itae.<name>), else the window')
+def itae(run: RunRecord) -> Value:
+    """ITAE of the joint error from each segment's start (a step, a load step), or over the
+    window from its start."""
+    segments = run.option('itae_segments')
+    assert run.full_time is not None and run.full_position is not None \
+        and run.full_desired is not None
+    if not segments:
+        if not len(run.time):
+            return None
+        return float(np.max(np.sum((run.time - run.time[0])[:, None] * np.abs(run.error),
+                                   axis=0) * run.dt))
+    out: dict[str, float | None] = {}
+    time, error = run.full_time, np.abs(run.full_desired - run.full_position)
+    for name, (start, end) in segments.items():
+        keep = (time >= start - 1e-12) & (time < end - 1e-12)
+        out[str(name)] = float(np.max(np.sum((time[keep] - start)[:, None] * error[keep],
+                                             axis=0) * run.dt)) if keep.any() else None
+    return out
+
+
 @metric('estimate', '', "the adaptive law's estimates at the end, by name")
 def estimate(run: RunRecord) -> Value:
     """theta_hat at the last tick (columns estimate.<name>)."""

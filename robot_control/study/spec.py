@@ -274,8 +274,6 @@ def _check_value(spec: ParamSpec, value: Any, n_joints: int, where: str, what: s
 
 def load_study(path: str | Path) -> Study:
     """Read and validate a study file; ConfigError (one line) on the first problem."""
-    from robot_control.replay import robot_description
-    from robot_control.study import metrics as study_metrics
     path = Path(path)
     where = str(path)
     try:
@@ -284,6 +282,16 @@ def load_study(path: str | Path) -> Study:
         raise _error(where, f'cannot read: {error.strerror}') from None
     except ConfigError as error:
         raise _error(where, str(error)) from None
+    return study_from_document(document, path)
+
+
+def study_from_document(document: Any, path: str | Path) -> Study:
+    """Validate a study already read (``load_study``'s checks, errors naming ``path``): the
+    tune file (robot_control.tune) builds its plan of scenarios this way."""
+    from robot_control.replay import robot_description
+    from robot_control.study import metrics as study_metrics
+    path = Path(path)
+    where = str(path)
     if not isinstance(document, Mapping):
         raise _error(where, 'expected a mapping (scenario, grid, metrics, ...)')
     unknown = [k for k in document if k not in KEYS]
@@ -443,4 +451,4 @@ def yaml_load(text: str) -> Any:
                           ) from None
 
 
-__all__ = ['Study', 'Task', 'load_study']
+__all__ = ['Study', 'Task', 'load_study', 'study_from_document']
