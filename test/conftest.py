@@ -63,6 +63,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
                                     'rosbag2 tests: ros2 bag available, none skipped')
     else:
         terminalreporter.write_line(f'ROS tests skipped (no rclpy): {len(ros)}')
+    tune = [r for r in skipped if 'optuna not installed' in str(getattr(r, 'longrepr', ''))]
+    if tune:
+        terminalreporter.write_line(f'tune tests skipped (no optuna): {len(tune)}')
     gl = [r for r in skipped if 'gl' in getattr(r, 'keywords', {})]
     if gl:
         terminalreporter.write_line(f'video tests skipped (no offscreen OpenGL): {len(gl)}')

@@ -37,7 +37,6 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -54,7 +53,7 @@ from robot_control.errors import ConfigError, RobotControlError
 from robot_control.model import description_from_json
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from robot_control.nodes.common import LATEST, RECORDING, STREAM
+from robot_control.nodes.common import LATEST, RECORDING, STREAM, declare_table
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / 'config'
 SERVICE_TIMEOUT = 10.0
@@ -101,19 +100,8 @@ class TunerNode(Node):
 
     def __init__(self) -> None:
         super().__init__('tuner')
-        text = ParameterDescriptor
-        self.declare_parameter('tune_file', '', text(description='the tune file (robot-control '
-                                                          'tune TUNE.yaml takes the same)'))
-        self.declare_parameter('out', '', text(description='the directory of the storage '
-                                                    '(tune.db) and best.yaml'))
-        self.declare_parameter('resume', False, text(description='go on with the tune in out'))
-        self.declare_parameter('proposals_from', '', text(
-            description="a tune directory: its trials' proposals are asked first, in order"))
-        self.declare_parameter('trials', 0, text(description="trials to finish (0: the tune's)"))
-        self.declare_parameter('controller', '', text(
-            description="the controller node (default: the tune's controller)"))
-        self.declare_parameter('episode_timeout', 120.0, text(
-            description='wall seconds one run may take'))
+        from robot_control.tune.spec import TUNER_PARAMETERS
+        self.given = declare_table(self, TUNER_PARAMETERS)
         self.trials_pub = self.create_publisher(String, '~/trials', TRIALS)
         self.robot: Any = None
         self.episode: Episode | None = None
@@ -184,6 +172,8 @@ class TunerNode(Node):
         from robot_control.tune.report import best_trials, parameter_file
         from robot_control.tune.search import Search, import_optuna
         from robot_control.tune.spec import load_tune
+        from robot_control.tune.spec import TUNER_PARAMETERS
+        TUNER_PARAMETERS.resolve(self.given, where='tuner')  # (ranges: one line)
         if not self.value('tune_file') or not self.value('out'):
             raise ConfigError('tuner: give tune_file and out (-p tune_file:=TUNE.yaml '
                               '-p out:=DIR)')

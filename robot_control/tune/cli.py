@@ -25,7 +25,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _run_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog='robot-control tune', description='Search the gains of a scenario\'s '
+    p = _Parser(prog='robot-control tune', description="Search the gains of a scenario's "
                 'controller with Optuna, every proposal checked by the controller first '
                 '(docs/tuning.md). Also: tune evaluate TUNE --params FILE.')
     p.add_argument('tune', help='the tune file (config/tuning/*.yaml)')

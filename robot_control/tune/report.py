@@ -44,6 +44,7 @@ class Evaluation:
     values: list[float] | None = None
     metrics: dict[str, float | None] = field(default_factory=dict)  # mean over the runs
     radius: float | None = None  # largest |z| of the sampled loop
+    broken: list[str] = field(default_factory=list)  # the constraints some run broke
     rows: list[dict[str, Any]] = field(default_factory=list)
 
 
@@ -87,6 +88,8 @@ def evaluate(tune: Tune, sets: Mapping[str, Mapping[str, Any]], runner: Any
             values.append(math.nan if any(v is None for v in per_run) else
                           objective.combined([v for v in per_run if v is not None]))
         evaluation.values = values
+        evaluation.broken = [_constraint_text(c) for c in tune.constraints
+                             if max(c.violation(r) for r in got) > 0]
         columns = sorted({k for r in got for k in r if _metric_column(k, tune)})
         for column in columns:
             numbers = [r.get(column) for r in got]
@@ -95,6 +98,12 @@ def evaluate(tune: Tune, sets: Mapping[str, Mapping[str, Any]], runner: Any
             evaluation.metrics[column] = float(np.mean(finite)) if len(finite) == len(
                 numbers) else None
     return evaluations
+
+
+def _constraint_text(constraint: Any) -> str:
+    bounds = [f'<= {constraint.maximum:g}' if constraint.maximum is not None else '',
+              f'>= {constraint.minimum:g}' if constraint.minimum is not None else '']
+    return f'{constraint.column} ' + ' and '.join(b for b in bounds if b)
 
 
 def _refusal(tune: Tune, tasks: Sequence[Task]) -> str:
@@ -224,8 +233,8 @@ def best_trials(search: Any) -> list[Any]:
         return [min(complete, key=lambda t: (sign * t.values[0], t.number))]
     front = [t for t in search.study.best_trials
              if all(v <= 0 for v in t.user_attrs.get('constraint', []))]
-    sign = 1.0 if search.tune.directions[0] == 'minimize' else -1.0
-    return sorted(front, key=lambda t: (sign * t.values[0], t.number))
+    signs = [1.0 if d == 'minimize' else -1.0 for d in search.tune.directions]
+    return sorted(front, key=lambda t: (*(s * v for s, v in zip(signs, t.values)), t.number))
 
 
 def counts(search: Any) -> dict[str, int]:
@@ -264,6 +273,7 @@ def write_report(tune: Tune, search: Any, directory: Path, runner: Any,
     evaluations = evaluate(tune, sets, runner)
     summary['sets'] = {e.name: {'overrides': e.overrides, 'outcome': e.outcome,
                                 'reason': e.reason, 'values': e.values, 'metrics': e.metrics,
+                                'broken': e.broken,
                                 'radius': e.radius} for e in evaluations}
     if best:
         summary['best'] = {'trial': best[0].number, 'values': list(best[0].values),
@@ -329,12 +339,16 @@ def _markdown(tune: Tune, summary: Mapping[str, Any], evaluations: Sequence[Eval
     else:
         out += ['No feasible trial: no best.yaml.', '']
     metric_columns = sorted({c for e in evaluations for c in e.metrics})
-    header = ['set', 'outcome'] + [o.name for o in tune.objectives] + ['largest \\|z\\|'] + \
-        metric_columns
+    header = ['set', 'outcome'] + [f'**{o.name}** ({o.combine})' for o in tune.objectives] + \
+        ['largest \\|z\\|'] + [f'{c} (mean)' for c in metric_columns]
     out += ['| ' + ' | '.join(header) + ' |', '|' + '---|' * len(header)]
     for e in evaluations:
-        values = e.values or [None] * len(tune.objectives)
-        cells = [e.name, e.outcome if not e.reason else f'{e.outcome}: {e.reason}'] + [
+        values: list[float | None] = list(e.values) if e.values else \
+            [None] * len(tune.objectives)
+        outcome = e.outcome if not e.reason else f'{e.outcome}: {e.reason}'
+        if e.broken:
+            outcome += ' (infeasible: ' + ', '.join(e.broken) + ')'
+        cells = [e.name, outcome] + [
             _number(v) for v in values] + [_number(e.radius)] + [
             _number(e.metrics.get(c)) for c in metric_columns]
         out.append('| ' + ' | '.join(cells) + ' |')
@@ -369,13 +383,13 @@ def _plots(tune: Tune, search: Any, directory: Path, evaluations: Sequence[Evalu
             axes.set_yscale('log')
         name = 'history.png' if len(tune.objectives) == 1 else 'pareto.png'
         _save(figure, directory / name)
-        plt.close(figure)
+        plt.close('all')
         written.append(name)
         if len(tune.objectives) > 1:
             axes = ovm.plot_optimization_history(
                 search.study, target=lambda t: t.values[0], target_name=tune.objectives[0].name)
             _save(axes.figure, directory / 'history.png')
-            plt.close(axes.figure)
+            plt.close('all')
             written.append('history.png')
     if _response(tune, directory / 'response.png', evaluations):
         written.append('response.png')
@@ -394,7 +408,15 @@ def _response(tune: Tune, path: Path, evaluations: Sequence[Evaluation]) -> bool
 
     from robot_control.runner import run, run_parameters
     from robot_control.study.engine import _scenario
-    task = next(iter(tune.study.tasks()))
+    tasks = list(tune.study.tasks())
+    task = tasks[0]
+    tuned = next((e for e in evaluations if e.name == TUNED and e.rows), None)
+    objective = tune.objectives[0]
+    if tuned is not None and objective.combine in ('max', 'worst', 'min'):  # the worst run
+        per_run = [objective.per_run(r) for r in tuned.rows]
+        if all(v is not None for v in per_run):
+            sign = 1.0 if objective.direction == 'minimize' else -1.0
+            task = tasks[int(np.argmax([sign * float(v or 0.0) for v in per_run]))]
     logs = []
     for e in evaluations:
         if e.outcome != 'ok':
@@ -424,7 +446,7 @@ def _response(tune: Tune, path: Path, evaluations: Sequence[Evaluation]) -> bool
     top.set_ylabel(f'{log.joint_names[0]} [rad]')
     bottom.set_xlabel('sim time [s]')
     top.legend(fontsize=8)
-    top.set_title(f'{tune.path.name}: run 0 of the plan ({task.scenario}'
+    top.set_title(f'{tune.path.name}: run {task.index} of the plan ({task.scenario}'
                   + (f', {dict(task.values)}' if task.values else '') + ')', fontsize=9)
     _save(figure, path)
     plt.close(figure)

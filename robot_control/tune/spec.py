@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from robot_control.errors import ConfigError
+from robot_control.params import ParamSpec, table
 from robot_control.study.spec import KEYS as STUDY_KEYS
 from robot_control.study.spec import Study, Task, resolve_parameter, study_from_document, \
     yaml_load
@@ -59,6 +60,23 @@ PLACEHOLDER = 'x'  # in a ``vector``: where the searched number goes
 DEFAULT_REPORT = ('rise_time', 'overshoot', 'settling_time', 'steady_state_error',
                   'peak_voltage', 'saturation')
 TRIAL_COLUMN, POINT_COLUMN = 'trial', 'point'
+
+# The tuner node's parameters (robot_control.nodes.tuner), declared once
+TUNER_PARAMETERS = table([
+    ParamSpec('tune_file', '', '', 'the tune file (as robot-control tune takes it; a bare name '
+              'is looked for under config/tuning/)', runtime=False),
+    ParamSpec('out', '', '', 'the directory of the storage (tune.db) and best.yaml',
+              runtime=False),
+    ParamSpec('resume', False, '', 'go on with the tune in out', runtime=False),
+    ParamSpec('proposals_from', '', '', "a tune directory: its trials' proposals are asked "
+              "first, in order ('' = none)", runtime=False),
+    ParamSpec('trials', 0, '', "trials to finish (0 = the tune's)", minimum=0,
+              maximum=1_000_000, runtime=False),
+    ParamSpec('controller', '', '', "the controller node ('' = /<the tune's controller>)",
+              runtime=False),
+    ParamSpec('episode_timeout', 120.0, 's', 'wall seconds one run may take', minimum=0.0,
+              strict_minimum=True, maximum=1e6, runtime=False),
+])
 
 
 @dataclass(frozen=True)
@@ -413,4 +431,4 @@ def _baselines(body: Any, study: Study, where: str) -> dict[str, dict[str, Any]]
     return out
 
 
-__all__ = ['Constraint', 'Dimension', 'Objective', 'Tune', 'load_tune']
+__all__ = ['Constraint', 'Dimension', 'Objective', 'TUNER_PARAMETERS', 'Tune', 'load_tune']
