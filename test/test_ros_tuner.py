@@ -43,7 +43,7 @@ def test_the_tuner_node_gives_the_embedded_objectives_for_the_same_proposals(ros
         assert b.user_attrs['outcome'] == a.user_attrs['outcome']
         if a.user_attrs['outcome'] == 'refused':  # the node's own on-set callback said so
             assert b.user_attrs['reason'] == a.user_attrs['reason']
-            assert not b.user_attrs.get('run_ids')
+            assert 'runs' not in b.user_attrs
         else:
             assert b.values == pytest.approx(a.values, abs=1e-9, rel=0)
             assert b.user_attrs['constraint'] == a.user_attrs['constraint']

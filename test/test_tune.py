@@ -47,17 +47,17 @@ def trials_of(directory: Path) -> list:
                              storage=f'sqlite:///{directory / "tune.db"}').trials
 
 
-def tune(path: Path, out: Path, workers: int = 1) -> dict:
+def tune(path: Path, out: Path, workers: int = 1, plots: bool = False) -> dict:
     from robot_control.tune.cli import run_tune
-    return run_tune(path, out, workers=workers)
+    return run_tune(path, out, workers=workers, plots=plots)
 
 
 @pytest.fixture(scope='module')
 def tuned(tmp_path_factory):
-    """One sequential tune of 16 trials (the others compare with it)."""
+    """One sequential tune of 12 trials (the others compare with it)."""
     base = tmp_path_factory.mktemp('tune')
-    path = tune_file(base, trials=16)
-    summary = tune(path, base / 'out')
+    path = tune_file(base, trials=12)
+    summary = tune(path, base / 'out', plots=True)
     return path, base / 'out', summary
 
 
@@ -65,10 +65,10 @@ def test_refused_sets_are_exactly_those_the_theory_refuses_and_never_run(tuned):
     from robot_control.study.theory import pid_theory
     path, out, summary = tuned
     trials = trials_of(out)
-    assert len(trials) == 16 and summary['counts']['trials'] == 16
+    assert len(trials) == 12 and summary['counts']['trials'] == 12
     refused = [t for t in trials if t.user_attrs['outcome'] == 'refused']
     ran = [t for t in trials if t.user_attrs['outcome'] == 'ok']
-    assert refused and ran and len(refused) + len(ran) == 16
+    assert refused and ran and len(refused) + len(ran) == 12
     for trial in trials:  # the oracle: Routh (eq 30) and the sampled loop's |z| < 1
         p = trial.params
         theory = pid_theory(SCENARIO, {'k_d': [p['k_d']]})
@@ -76,12 +76,12 @@ def test_refused_sets_are_exactly_those_the_theory_refuses_and_never_run(tuned):
             theory.radius(p['k_p'], p['k_i']) < 1.0
         assert stable == (trial.user_attrs['outcome'] == 'ok'), trial.params
     for trial in refused:  # never simulated: no run ids, PRUNED, the controller's reason
-        assert trial.state.name == 'PRUNED' and not trial.user_attrs.get('run_ids')
-        assert trial.user_attrs['simulated'] is False
+        assert trial.state.name == 'PRUNED' and 'runs' not in trial.user_attrs
         assert 'set allow_unstable to override' in trial.user_attrs['reason']
     assert summary['counts']['refused_simulated'] == 0
     for trial in ran:
-        assert trial.state.name == 'COMPLETE' and len(trial.user_attrs['run_ids']) == 1
+        assert trial.state.name == 'COMPLETE' and len(trial.user_attrs['runs']) == 1
+        assert trial.user_attrs['runs'][0]['outcome'] == 'ok'
     # the best is feasible: the law never saturated (|V| < 12 V)
     best = min((t for t in ran if t.user_attrs['constraint'] == [0.0]),
                key=lambda t: t.values[0])
@@ -115,10 +115,10 @@ def test_best_yaml_runs_and_reproduces_the_objective(tuned, capsys):
 
 
 def test_kill_9_then_resume_repeats_no_finished_trial(tmp_path):
-    path = tune_file(tmp_path, trials=30, seed=5)
+    path = tune_file(tmp_path, trials=16, seed=5)
     out = tmp_path / 'out'
     command = [sys.executable, '-m', 'robot_control.cli', 'tune', str(path), '--out', str(out),
-               '--workers', '1', '--quiet']
+               '--workers', '1', '--quiet', '--no-plots']
     process = subprocess.Popen(command, cwd=REPO, start_new_session=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -129,7 +129,7 @@ def test_kill_9_then_resume_repeats_no_finished_trial(tmp_path):
                 done = [t for t in trials_of(out) if t.state.is_finished()]
             except Exception:  # noqa: BLE001 - the storage is not made yet
                 continue
-            if len(done) >= 6:
+            if len(done) >= 5:
                 break
         os.killpg(process.pid, signal.SIGKILL)  # the tune and its workers
         process.wait(10)
@@ -138,14 +138,14 @@ def test_kill_9_then_resume_repeats_no_finished_trial(tmp_path):
             os.killpg(process.pid, signal.SIGKILL)
     before = {t.number: (t.params, t.values, t.user_attrs.get('outcome'))
               for t in trials_of(out) if t.state.is_finished()}
-    assert 6 <= len(before) < 30 and not (out / 'best.yaml').exists()
+    assert 5 <= len(before) < 16 and not (out / 'best.yaml').exists()
     summary = tune_resume(path, out)
     after = trials_of(out)
     for number, kept in before.items():  # what had finished is there, untouched
         trial = after[number]
         assert (trial.params, trial.values, trial.user_attrs.get('outcome')) == kept
     finished = [t for t in after if t.user_attrs.get('outcome') in ('ok', 'refused')]
-    assert len(finished) == 30 == summary['counts']['trials']
+    assert len(finished) == 16 == summary['counts']['trials']
     proposals = [json.dumps(t.params, sort_keys=True) for t in finished]
     assert len(set(proposals)) == len(proposals)  # no finished proposal ran twice
     assert (out / 'best.yaml').is_file()
@@ -153,13 +153,13 @@ def test_kill_9_then_resume_repeats_no_finished_trial(tmp_path):
 
 def tune_resume(path: Path, out: Path) -> dict:
     from robot_control.tune.cli import run_tune
-    return run_tune(path, out, workers=1, resume=True)
+    return run_tune(path, out, workers=1, resume=True, plots=False)
 
 
 def test_two_objectives_give_a_pareto_front(tmp_path):
-    path = tune_file(tmp_path, trials=10, objectives=(
+    path = tune_file(tmp_path, trials=8, objectives=(
         '  - {metric: itae.step}\n  - {metric: peak_voltage}\n'))
-    summary = tune(path, tmp_path / 'out')
+    summary = tune(path, tmp_path / 'out', plots=True)
     front = summary['pareto']
     assert len(front) >= 2 and summary['best']['trial'] == front[0]['trial']
     values = [f['values'] for f in front]

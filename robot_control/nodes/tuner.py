@@ -215,7 +215,7 @@ class TunerNode(Node):
         if best:
             from robot_control.tune.report import _write
             _write(out / 'best.yaml', parameter_file(tune, tune.parameters(
-                best[0].user_attrs['gains']), [f'written by the tuner node (trial '
+                tune.gains(best[0].params)), [f'written by the tuner node (trial '
                                                f'{best[0].number}: {list(best[0].values)})']))
             self.get_logger().info(f'best trial {best[0].number}: {list(best[0].values)} -> '
                                    f'{out / "best.yaml"}')

@@ -1,7 +1,7 @@
 """``robot-control tune``: search gains inside the theory's limits; evaluate a parameter file.
 
     robot-control tune TUNE.yaml --out DIR [--engine pool|ray] [--workers N]
-                       [--address HOST:PORT] [--resume] [--quiet]
+                       [--address HOST:PORT] [--resume] [--quiet] [--no-plots]
     robot-control tune evaluate TUNE.yaml --params FILE.yaml [--workers N]
 """
 
@@ -37,6 +37,7 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument('--address', help='--engine ray: the cluster (host:port)')
     p.add_argument('--resume', action='store_true', help='go on with the tune in --out')
     p.add_argument('--quiet', action='store_true', help='no progress lines')
+    p.add_argument('--no-plots', action='store_true', help='the report without its pictures')
     return p
 
 
@@ -66,7 +67,8 @@ def _check_out(out: Path, tune: Any, resume: bool) -> None:
 
 def run_tune(tune_file: str | Path, out: str | Path, engine_name: str = 'pool',
              workers: int | None = None, address: str | None = None, resume: bool = False,
-             stream: TextIO | None = None, command: str = '') -> dict[str, Any]:
+             stream: TextIO | None = None, command: str = '', plots: bool = True
+             ) -> dict[str, Any]:
     """Run the tune's missing trials into ``out`` and write its report; the summary."""
     from robot_control.study.engine import ENGINES, engine
     from robot_control.tune.report import write_report
@@ -93,7 +95,7 @@ def run_tune(tune_file: str | Path, out: str | Path, engine_name: str = 'pool',
                       file=stream)
         run_search(search, runner, sequential, progress.update if progress else
                    (lambda told: None))
-        return write_report(tune, search, out, runner, command)
+        return write_report(tune, search, out, runner, command, plots)
     finally:
         runner.close()
 
@@ -104,15 +106,15 @@ def _run(argv: Sequence[str]) -> int:
     command = 'robot-control tune ' + ' '.join(argv)
     try:
         summary = run_tune(args.tune, args.out, args.engine, args.workers, args.address,
-                           args.resume, stream, command)
+                           args.resume, stream, command, not args.no_plots)
     except KeyboardInterrupt:
         print(f'tune: interrupted; every finished trial is in {args.out} (--resume goes on)',
               file=sys.stderr)
         return 130
     tally = summary['counts']
     print(f'{tally["trials"]} trials: {tally["ok"]} run ({tally["infeasible"]} infeasible), '
-          f'{tally["refused"]} refused (0 simulated: '
-          f'{"yes" if not tally["refused_simulated"] else "NO"}), {tally["diverged"]} '
+          f'{tally["refused"]} refused ({tally["refused_simulated"]} of them simulated), '
+          f'{tally["diverged"]} '
           f'diverged, {tally["failed"]} failed')
     if 'best' in summary:
         print(f'best trial {summary["best"]["trial"]}: ' + ', '.join(

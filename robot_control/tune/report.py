@@ -250,8 +250,7 @@ def counts(search: Any) -> dict[str, int]:
             continue
         out['trials'] += outcome != 'interrupted'
         out[outcome] = out.get(outcome, 0) + 1
-        if outcome == 'refused' and (trial.user_attrs.get('simulated')
-                                     or trial.user_attrs.get('run_ids')):
+        if outcome == 'refused' and trial.user_attrs.get('runs'):
             out['refused_simulated'] += 1
         if outcome == 'ok' and any(v > 0 for v in trial.user_attrs.get('constraint', [])):
             out['infeasible'] += 1
@@ -259,8 +258,9 @@ def counts(search: Any) -> dict[str, int]:
 
 
 def write_report(tune: Tune, search: Any, directory: Path, runner: Any,
-                 command: str = '') -> dict[str, Any]:
-    """best.yaml (and pareto/), report.md, summary.json and the plots; the summary."""
+                 command: str = '', plots: bool = True) -> dict[str, Any]:
+    """best.yaml (and pareto/), report.md, summary.json and (``plots``) the plots; the
+    summary."""
     best = best_trials(search)
     tally = counts(search)
     summary: dict[str, Any] = {'tune_file': str(tune.path), 'counts': tally,
@@ -268,7 +268,7 @@ def write_report(tune: Tune, search: Any, directory: Path, runner: Any,
                                'directions': tune.directions}
     sets: dict[str, dict[str, Any]] = {SCENARIO: {}}
     if best:
-        sets[TUNED] = tune.parameters(best[0].user_attrs['gains'])
+        sets[TUNED] = tune.parameters(tune.gains(best[0].params))
     sets.update({name: dict(v) for name, v in tune.baselines.items()})
     evaluations = evaluate(tune, sets, runner)
     summary['sets'] = {e.name: {'overrides': e.overrides, 'outcome': e.outcome,
@@ -277,9 +277,9 @@ def write_report(tune: Tune, search: Any, directory: Path, runner: Any,
                                 'radius': e.radius} for e in evaluations}
     if best:
         summary['best'] = {'trial': best[0].number, 'values': list(best[0].values),
-                           'gains': best[0].user_attrs['gains']}
+                           'gains': tune.gains(best[0].params)}
         summary['pareto'] = [{'trial': t.number, 'values': list(t.values),
-                              'gains': t.user_attrs['gains']} for t in best]
+                              'gains': tune.gains(t.params)} for t in best]
         scenario = next(e for e in evaluations if e.name == SCENARIO)
         if scenario.values and len(tune.objectives) == 1 and best[0].values[0] > 0:
             summary['factor'] = scenario.values[0] / best[0].values[0]
@@ -287,16 +287,16 @@ def write_report(tune: Tune, search: Any, directory: Path, runner: Any,
                  + ', '.join(f'{o.name}={v:.6g}' for o, v in zip(tune.objectives,
                                                                   best[0].values)) + ')']
         _write(directory / 'best.yaml', parameter_file(tune, tune.parameters(
-            best[0].user_attrs['gains']), lines))
+            tune.gains(best[0].params)), lines))
         if len(tune.objectives) > 1:
             for trial in best:
                 _write(directory / 'pareto' / f'trial-{trial.number:04d}.yaml', parameter_file(
-                    tune, tune.parameters(trial.user_attrs['gains']),
+                    tune, tune.parameters(tune.gains(trial.params)),
                     [f'Pareto trial {trial.number} of {tune.path.name}: ' + ', '.join(
                         f'{o.name}={v:.6g}' for o, v in zip(tune.objectives, trial.values))]))
     _write(directory / 'summary.json', json.dumps(summary, indent=1, default=_json))
-    plots = _plots(tune, search, directory, evaluations)
-    _write(directory / 'report.md', _markdown(tune, summary, evaluations, plots, command))
+    drawn = _plots(tune, search, directory, evaluations) if plots else []
+    _write(directory / 'report.md', _markdown(tune, summary, evaluations, drawn, command))
     return summary
 
 

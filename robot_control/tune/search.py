@@ -3,7 +3,8 @@
 Per trial: Optuna proposes the searched numbers (``Search.ask``); the controller's own check --
 what its node's on-set callback runs, ``Controller.validated`` -- judges the whole gain set on
 every plant of the plan (``Search.check``). A refused set is never simulated: the trial is told
-PRUNED with ``outcome: refused`` and the reason in its user attrs, and -- where the tune has
+PRUNED with ``outcome: refused`` and the reason in its user attrs (no ``runs``), and -- where
+the tune has
 constraints -- a violated constraint, so TPE counts it among the bad trials and learns where the
 boundary is. An accepted set runs the plan's runs (robot_control.study.engine's Tasks, on the
 studies' process pool or Ray); its rows give the objectives (combined over the runs) and the
@@ -220,9 +221,7 @@ class Search:
         trial = self.study.ask()
         numbers = {d.name: trial.suggest_float(d.name, d.low, d.high, log=d.log)
                    for d in self.tune.dimensions}
-        gains = self.tune.gains(numbers)
-        trial.set_user_attr('gains', gains)
-        return Proposal(trial, numbers, gains)
+        return Proposal(trial, numbers, self.tune.gains(numbers))
 
     def tasks(self, proposal: Proposal) -> list[Task]:
         """The plan's runs with the proposal's gains."""
@@ -234,14 +233,12 @@ class Search:
 
     def refuse(self, proposal: Proposal, reason: str) -> Told:
         """A refused set: recorded, never simulated (PRUNED, so the sampler learns)."""
-        return self._tell_pruned(proposal, 'refused', reason, simulated=False)
+        return self._tell_pruned(proposal, 'refused', reason)
 
-    def _tell_pruned(self, proposal: Proposal, outcome: str, reason: str,
-                     simulated: bool) -> Told:
+    def _tell_pruned(self, proposal: Proposal, outcome: str, reason: str) -> Told:
         trial = proposal.trial
         trial.set_user_attr('outcome', outcome)
         trial.set_user_attr('reason', reason)
-        trial.set_user_attr('simulated', simulated)
         if self.tune.constraints:
             _set_constraints(trial, self.tune, [VIOLATED] * len(self.tune.constraints))
         self.study.tell(trial, state=self.optuna.trial.TrialState.PRUNED)
@@ -251,9 +248,7 @@ class Search:
         """The trial's runs are in: objectives, constraints, outcome."""
         trial = proposal.trial
         rows = sorted(rows, key=lambda r: r[POINT_COLUMN])
-        trial.set_user_attr('run_ids', [r['run_id'] for r in rows])
         trial.set_user_attr('runs', [_metrics_of(r, self.tune) for r in rows])
-        trial.set_user_attr('wall_time', float(sum(r.get('wall_time') or 0.0 for r in rows)))
         for outcome in ('failed', 'refused', 'diverged'):
             bad = [r for r in rows if r['outcome'] == outcome]
             if not bad:
@@ -262,10 +257,9 @@ class Search:
             if outcome == 'failed':
                 trial.set_user_attr('outcome', 'failed')
                 trial.set_user_attr('reason', reason)
-                trial.set_user_attr('simulated', True)
                 self.study.tell(trial, state=self.optuna.trial.TrialState.FAIL)
                 return Told(proposal.number, 'failed', None, reason, False)
-            return self._tell_pruned(proposal, outcome, reason, simulated=outcome != 'refused')
+            return self._tell_pruned(proposal, outcome, reason)
         values = []
         for objective in self.tune.objectives:
             per_run = [objective.per_run(r) for r in rows]
@@ -274,14 +268,12 @@ class Search:
                 reason = f'objective {objective.name}: null in run {missing[0]}'
                 trial.set_user_attr('outcome', 'failed')
                 trial.set_user_attr('reason', reason)
-                trial.set_user_attr('simulated', True)
                 self.study.tell(trial, state=self.optuna.trial.TrialState.FAIL)
                 return Told(proposal.number, 'failed', None, reason, False)
             values.append(objective.combined([v for v in per_run if v is not None]))
         violations = [min(VIOLATED, max(c.violation(r) for r in rows))
                       for c in self.tune.constraints]
         trial.set_user_attr('outcome', 'ok')
-        trial.set_user_attr('simulated', True)
         if violations:
             _set_constraints(trial, self.tune, violations)
         self.study.tell(trial, values)
@@ -290,7 +282,7 @@ class Search:
 
 def _metrics_of(row: Mapping[str, Any], tune: Tune) -> dict[str, Any]:
     """A run's row as kept in the trial: its plan values, outcome and metric columns."""
-    skip = {'run_id', 'index', TRIAL_COLUMN, 'wall_time', 'ticks', 'scenario'} | {
+    skip = {'index', TRIAL_COLUMN, 'ticks', 'scenario'} | {
         d.name for d in tune.dimensions}
     out = {}
     for key, value in row.items():
