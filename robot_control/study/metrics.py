@@ -417,6 +417,20 @@ def force_settling_time(run: RunRecord) -> Value:
     return float(run.time[outside[-1] + 1] - run.time[0])
 
 
+@metric('force_dropouts', '', 'times the contact is lost after it was made: |F| falls below '
+        '5 % of the steady |F| (a bounce off the surface)')
+def force_dropouts(run: RunRecord) -> Value:
+    """Contact-to-no-contact transitions of |F| (threshold 5 % of F_ss) over the window."""
+    force = _force(run)
+    if force is None:
+        return None
+    final = _final_force(run, force)
+    if final <= 1e-9:
+        return None
+    touching = force > 0.05 * final
+    return float(np.count_nonzero(touching[:-1] & ~touching[1:]))
+
+
 @metric('itae', 'rad.s^2', 'integral of (t - t_0) |q_d - q| dt (largest of the joints), over '
         'each of options.itae_segments {name: [t_0, t_1]} (columns itae.<name>), else the window')
 def itae(run: RunRecord) -> Value:

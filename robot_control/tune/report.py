@@ -431,7 +431,7 @@ def _response(tune: Tune, path: Path, evaluations: Sequence[Evaluation]) -> bool
         time = np.asarray(log.time)
         position = np.asarray(log.position).reshape(len(time), -1)[
             :, log.names.index(log.joint_names[0])]
-        if i == 0:
+        if i == 0 and 'position_error' not in log.final_state:  # (a joint-space law's q_d)
             top.plot(time, np.asarray(log.desired).reshape(len(time), -1)[:, 0], 'k--',
                      lw=1, label='q_d')
         top.plot(time, position, lw=1.2, label=name)
