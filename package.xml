@@ -34,6 +34,8 @@
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- the tuner node and robot-control tune (Optuna; pip install 'robot_control[tune]') -->
+  <exec_depend>python3-optuna-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>launch_testing</test_depend>

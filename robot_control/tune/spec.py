@@ -345,11 +345,11 @@ def load_tune(path: str | Path) -> Tune:
     study_doc['metrics'] = sorted(metric_names)
     study = study_from_document(study_doc, path)  # (every bound, every scenario, metrics)
     # -- the searched names must be the controller's own, settable at run time
+    from robot_control.scenario import load_scenario
     controller, dimensions = '', []
     for name, (low, high, log, vector) in bodies.items():
         for label, file in study.scenarios:
             section, declared = study.targets[label][name]
-            from robot_control.scenario import load_scenario
             scenario = load_scenario(file)
             _, _, spec = resolve_parameter(name, scenario, where)
             if section != scenario.controller_name:
@@ -404,7 +404,9 @@ def load_tune(path: str | Path) -> Tune:
 def _baselines(body: Any, study: Study, where: str) -> dict[str, dict[str, Any]]:
     """Named sets of controller overrides the report compares (their ranges checked now; their
     stability is the controller's check, reported)."""
+    from robot_control.controllers import CONTROLLERS
     from robot_control.params import flatten
+    from robot_control.scenario import load_scenario
     if not isinstance(body, Mapping):
         raise _error(where, 'baselines: expected a mapping of name: {gain: value}')
     out = {}
@@ -412,9 +414,7 @@ def _baselines(body: Any, study: Study, where: str) -> dict[str, dict[str, Any]]
         if not isinstance(values, Mapping):
             raise _error(where, f'baselines.{name}: expected a mapping of gain: value')
         flat = flatten(values)
-        for label, file in study.scenarios:
-            from robot_control.controllers import CONTROLLERS
-            from robot_control.scenario import load_scenario
+        for _, file in study.scenarios:
             scenario = load_scenario(file)
             table = CONTROLLERS[scenario.controller_name].PARAMETERS
             for key, value in flat.items():
