@@ -192,3 +192,11 @@ def test_an_existing_tune_is_never_overwritten(tuned, capsys):
     line = cli_error(capsys, ['tune', str(path), '--out', str(out)])
     assert 'holds a tune already; --resume' in line
     assert (out / 'tune.db').stat().st_mtime_ns == before
+
+
+@pytest.mark.parametrize('name', sorted(p.name for p in (CONFIG / 'tuning').glob('*.yaml')))
+def test_the_shipped_tunes_are_valid(name):
+    from robot_control.tune.spec import load_tune
+    shipped = load_tune(CONFIG / 'tuning' / name)
+    assert shipped.dimensions and shipped.objectives and shipped.constraints
+    assert shipped.baselines  # the report compares with a design, not only the scenario
