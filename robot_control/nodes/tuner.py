@@ -160,6 +160,12 @@ class TunerNode(Node):
                              GetParameters.Request(names=names))
         return {n: _plain(parameter_value_to_python(v)) for n, v in zip(names, response.values)}
 
+    def realtime(self) -> bool:
+        """Whether sim_bridge paces itself to the wall clock (asked once)."""
+        if not hasattr(self, '_realtime'):
+            self._realtime = self.get('/sim_bridge', ['mode'])['mode'] == 'realtime'
+        return self._realtime
+
     def pause(self, paused: bool) -> None:
         """sim_bridge paused or running (its ~/pause service)."""
         answer = self.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=paused))
@@ -199,6 +205,7 @@ class TunerNode(Node):
         self.get_logger().info(f'tuning {controller} with {tune.path.name}: {tune.trials} '
                                f'trials of {tune.study.total} run(s)')
         self.pause(True)
+        self._compare_plant(tune)
         done = len(search.finished())
         while done < tune.trials and rclpy.ok():
             proposal = search.ask()
@@ -220,6 +227,31 @@ class TunerNode(Node):
             self.get_logger().info(f'best trial {best[0].number}: {list(best[0].values)} -> '
                                    f'{out / "best.yaml"}')
         return 0
+
+    def _compare_plant(self, tune: Any) -> None:
+        """Say (WARN) where the graph's sim_bridge was started otherwise than the tune's
+        scenario in what cannot change at run time: its numbers are then not the embedded
+        tune's (a realtime graph at a slower period, say)."""
+        from robot_control.replay import sim_parameters
+        from robot_control.scenario import load_scenario
+        from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
+        want = sim_parameters(load_scenario(tune.study.scenarios[0][1]))
+        names = [s.name for s in SIM_BRIDGE_PARAMETERS if not s.runtime and s.name != 'seed']
+        have = self.get('/sim_bridge', names)
+        n = self.robot.n_joints
+        differ = []
+        for name in names:
+            spec = SIM_BRIDGE_PARAMETERS[name]
+            try:
+                ours = spec.validate(want[name], n) if want[name] != [] else []
+                theirs = spec.validate(have[name], n) if have[name] != [] else []
+            except RobotControlError:
+                continue
+            if ours != theirs:
+                differ.append(f'{name}={theirs!r} (the scenario: {ours!r})')
+        if differ:
+            self.get_logger().warn("sim_bridge runs otherwise than the tune's scenario: "
+                                   + ', '.join(differ) + '; the trials measure this graph')
 
     def _trial(self, search: Any, proposal: Any, controller: str) -> Any:
         """One trial: the gains to the controller (its verdict), then the plan's runs."""
@@ -313,9 +345,14 @@ class TunerNode(Node):
         end_ns = msgs.nanoseconds(task.duration - 0.5 * dt)
         fault = ''
 
+        realtime = self.realtime()
+
         def finished() -> bool:
             with episode.lock:
                 stamps = [s for s in episode.data['states'] if s < end_ns]
+                beyond = any(s >= end_ns for s in episode.data['states'])
+            if realtime:  # the wall clock's run: over once sim time passed the duration
+                return beyond
             return len(stamps) >= ticks and episode.complete(stamps)
         while not finished():
             if time.monotonic() - start > timeout:
@@ -328,9 +365,12 @@ class TunerNode(Node):
                     break
             time.sleep(0.002)
         self.pause(True)
+        if realtime:  # what is still on its way belongs to this run
+            self.wait(lambda: time.monotonic() - self.last_seen > 0.1, 30.0,
+                      "the run's last messages")
         self.episode = None
         stamps = sorted(s for s in episode.data['states'] if s < end_ns)
-        if fault:  # the plant's latch: what came is measured, as the embedded run does
+        if fault or realtime:  # the plant's latch, or the wall clock: what came is measured
             stamps = [s for s in stamps if all(s in episode.data[p] for p in episode.parts)]
         log, states = _log(robot, episode, stamps)
         row = base_row(task)
