@@ -26,6 +26,7 @@ def all_parameter_tables() -> str:
     from robot_control.params import table
     from robot_control.planning.request import PLANNER_PARAMETERS
     from robot_control.references import REFERENCE_PARAMETERS
+    from robot_control.tune.spec import TUNER_PARAMETERS
     from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
     parts = ['## sim_bridge', '', parameter_table(SIM_BRIDGE_PARAMETERS), '']
     for name, cls in CONTROLLERS.items():
@@ -33,5 +34,6 @@ def all_parameter_tables() -> str:
     parts += ['## reference.* (every controller: the built-in signal; a JointTrajectory on '
               '`~/reference` replaces it)', '', parameter_table(table(REFERENCE_PARAMETERS)),
               '', '## recorder', '', parameter_table(RECORDER_PARAMETERS), '',
-              '## planner', '', parameter_table(PLANNER_PARAMETERS)]
+              '## planner', '', parameter_table(PLANNER_PARAMETERS), '',
+              '## tuner', '', parameter_table(TUNER_PARAMETERS)]
     return '\n'.join(parts)

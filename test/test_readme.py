@@ -11,7 +11,7 @@ from robot_control.docs import all_parameter_tables
 def test_parameter_page_matches_the_declarations():
     page = (REPO / 'docs' / 'parameters.md').read_text()
     assert all_parameter_tables() in page, (
-        'regenerate: replace the tables of docs/parameters.md with `robot-control params`')
+        'regenerate: .venv/bin/python scripts/regen_docs_parameters.py')
 
 
 def test_readme_names_both_commands_and_docs_name_every_scenario():
