@@ -93,7 +93,36 @@ def _scenario(path: str) -> Scenario:
     if issubclass(law, ModelBasedController) and flexible:
         raise ConfigError(f'{path}: {name}: robot {robot.name!r} is not rigid (eq 55 needs '
                           'q = the link joints)')
+    _check_sections(path, scenario, robot.n_joints)
     return scenario
+
+
+def _check_sections(path: str, scenario: Scenario, n_joints: int) -> None:
+    """The recorder and planner sections checked against their nodes' ParamSpecs (what
+    ``ros2 run`` with this file would refuse), whichever command reads the file."""
+    from robot_control.bag import RECORDER_PARAMETERS
+    from robot_control.planning.request import resolve
+    from robot_control.scenario import PLANNER_SECTION, RECORDER_SECTION
+    try:
+        if RECORDER_SECTION in scenario.extra:
+            RECORDER_PARAMETERS.resolve(dict(scenario.extra[RECORDER_SECTION]),
+                                        where=RECORDER_SECTION)
+        if PLANNER_SECTION in scenario.extra:
+            resolve(scenario.extra[PLANNER_SECTION], n_joints)
+    except RobotControlError as error:
+        raise ConfigError(f'{path}: {error}') from None
+
+
+def recorder_output(scenario: Scenario) -> str | None:
+    """Where the scenario's recorder section says to write the bag (its ``output``, the
+    recorder node's default when the section leaves it out); None without a section."""
+    from robot_control.bag import RECORDER_PARAMETERS
+    from robot_control.scenario import RECORDER_SECTION
+    if RECORDER_SECTION not in scenario.extra:
+        return None
+    values = RECORDER_PARAMETERS.resolve(dict(scenario.extra[RECORDER_SECTION]),
+                                         where=RECORDER_SECTION)
+    return str(values['output'])
 
 
 def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
@@ -138,6 +167,8 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(f'{args.config}: sim_bridge mode={sim["mode"]!r}: the embedded runner '
                           'runs lockstep only (realtime pacing needs the ROS graph: ros2 launch '
                           'robot_control sim.launch.py mode:=realtime)')
+    if not args.record:  # the file's recorder section records as the graph's recorder does
+        args.record = recorder_output(scenario)
     _check_run_outputs(args, sim['control_period'])
     before = _file_identity(args.record) if args.record else None
     try:
@@ -373,8 +404,10 @@ def parser() -> argparse.ArgumentParser:
     run_p = sub.add_parser('run', help='run a scenario (plant + controller) in lockstep')
     run_p.add_argument('config', help='ROS 2 parameter file (config/*.yaml)')
     run_p.add_argument('--duration', type=float, default=2.0, help='sim seconds (default 2)')
-    run_p.add_argument('--record', help='write an MCAP bag here (as OUT.partial-PID until it '
-                       'is complete: a crash leaves that file, bag recover completes it)')
+    run_p.add_argument('--record', help='write an MCAP bag here (default: the file\'s '
+                       'recorder.output, where it has a recorder section; as OUT.partial-PID '
+                       'until it is complete: a crash leaves that file, bag recover completes '
+                       'it)')
     run_p.add_argument('--plot', help='write a PNG plot here')
     run_p.set_defaults(func=_run)
     robots_p = sub.add_parser('robots', help='list the robots')

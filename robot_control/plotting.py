@@ -574,6 +574,8 @@ def plot_bag(bag: str | Path, output: str | Path | None = None,
         joints = (joint,)
     if isinstance(scenario, (str, Path)):
         scenario = load_scenario(scenario)
+    if scenario is not None:
+        check_scenario_matches(series, scenario)
     result = BagPlot(bag, out_path, series, joints, {})
     if scenario is not None:
         result.scenario = scenario.path.name if scenario.path else scenario.controller_name
@@ -600,13 +602,33 @@ def plot_bag(bag: str | Path, output: str | Path | None = None,
         if saturated:
             predicted.notes.append(f'the command saturated for {saturated} ticks: the linear '
                                    'prediction ignores the voltage limit')
-    if scenario is not None:
-        expected = msgs.desired_topic(scenario.controller_name)
-        if series.desired and expected not in series.desired:
-            result.notes.append(f'note: the scenario configures {scenario.controller_name}, '
-                                f'the bag has {", ".join(series.desired)}')
     _draw(result, joint, plt)
     return result
+
+
+def bag_controllers(series: BagSeries) -> list[str]:
+    """The controllers whose ``/<name>/desired`` or ``/<name>/state`` the bag holds."""
+    names = [topic[1:].rpartition('/')[0] for topic in (*series.desired, *series.states)]
+    return list(dict.fromkeys(n for n in names if n))
+
+
+def check_scenario_matches(series: BagSeries, scenario: Scenario) -> None:
+    """ConfigError unless ``scenario`` runs the bag's robot (its encoders' joint names) and
+    controller (its ``*/desired``, ``*/state`` topics): another's prediction says nothing of
+    this run."""
+    from robot_control.replay import robot_description
+    robot = robot_description(scenario)
+    where = f'--scenario {scenario.path or scenario.controller_name}'
+    controllers = bag_controllers(series)
+    if controllers and scenario.controller_name not in controllers:
+        raise ConfigError(f'{where}: runs {scenario.controller_name}; the bag was recorded '
+                          f'with {", ".join(controllers)}: its prediction is not of this run')
+    measured = series.positions.names if series.positions is not None else ()
+    if measured and tuple(measured) != robot.measured_names:
+        raise ConfigError(f'{where}: runs robot {robot.name!r} (joints '
+                          f'{", ".join(robot.measured_names)}); the bag\'s joint states are of '
+                          f'{", ".join(measured)}: another robot, its prediction is not of this '
+                          'run')
 
 
 def _draw(result: BagPlot, joint: str | None, plt: Any) -> None:

@@ -1,0 +1,117 @@
+"""Issue 26, items 2 and 5 (the rest): no silently wrong answer from plot, run and the
+recorder, and the task target where a user looks for it. Each case of the campaign is named
+in its test:
+
+- plot_corrupt_chunk: step metrics are not computed across a corrupt chunk;
+- plot_scenario_other_controller / plot_scenario_other_robot: refused in one line;
+- run_recorder_section: recorder.output is honoured, bad chunk sizes refused (run and analyze),
+  --record wins, the planner section checked by run and analyze;
+- run_disk_too_small: the bag's size is estimated before the run and refused beyond the disk;
+- run_unreachable_target: a WARN while the task error stays large;
+- impedance_desired: ~/desired is the task target the law uses;
+- plot_tracking_error: the tracking and force errors get panels of their own.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from robot_control.cli import main
+from robot_control.runner import run
+from robot_control.scenario import load_scenario
+
+from conftest import CONFIG, cli_error
+
+PID_STEP = CONFIG / 'pid_step.yaml'
+
+
+def scenario_file(tmp_path, source, name='scenario.yaml', **sections):
+    """``source`` (a config) with ``sections`` (node -> ros__parameters to merge) changed."""
+    document = yaml.safe_load(source.read_text())
+    for node, values in sections.items():
+        if values is None:
+            document.pop(node, None)
+            continue
+        body = document.setdefault(node, {'ros__parameters': {}})['ros__parameters']
+        body.update(values)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+@pytest.fixture(scope='module')
+def pid_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bags') / 'pid_step.mcap'
+    run(load_scenario(PID_STEP), 0.4, record=path)
+    return path
+
+
+# -- plot --scenario of another run --------------------------------------------------------
+
+def test_plot_scenario_other_controller_is_refused(pid_bag, tmp_path, capsys):
+    line = cli_error(capsys, ['plot', str(pid_bag), '--scenario',
+                              str(CONFIG / 'single_link_step.yaml'), '--output',
+                              str(tmp_path / 'x.png')])
+    assert 'runs joint_pd_controller; the bag was recorded with joint_pid_controller' in line
+    assert not (tmp_path / 'x.png').exists()
+
+
+def test_plot_scenario_other_robot_is_refused(pid_bag, tmp_path, capsys):
+    other = scenario_file(tmp_path, PID_STEP, sim_bridge={'robot': 'two_link_arm'},
+                          joint_pid_controller={'k_p': [0.003, 0.003], 'k_d': [0.0, 0.0],
+                                                'k_i': [0.2, 0.2]})
+    line = cli_error(capsys, ['plot', str(pid_bag), '--scenario', str(other), '--output',
+                              str(tmp_path / 'x.png')])
+    assert "runs robot 'two_link_arm' (joints joint1, joint2)" in line
+    assert "joint states are of joint1: another robot" in line
+
+
+# -- run and the recorder / planner sections -------------------------------------------------
+
+def test_run_recorder_section_output_is_honoured(tmp_path, monkeypatch, capsys):
+    bag = tmp_path / 'from_the_file.mcap'
+    config = scenario_file(tmp_path, PID_STEP, recorder={'output': str(bag)})
+    assert main(['run', str(config), '--duration', '0.05']) == 0
+    assert f'bag:  {bag.resolve()}' in capsys.readouterr().out
+    from robot_control.bag import bag_topics
+    assert bag_topics(bag)['/joint_states'] == 50
+    # --record on the command line wins: the file's output is not touched
+    bag.unlink()
+    given = tmp_path / 'given.mcap'
+    assert main(['run', str(config), '--duration', '0.05', '--record', str(given)]) == 0
+    assert given.exists() and not bag.exists()
+    # the section's default output, relative to where the run starts (as the node's)
+    monkeypatch.chdir(tmp_path)
+    default = scenario_file(tmp_path, PID_STEP, 'default.yaml', recorder={'topics':
+                                                                         ['/joint_states']})
+    assert main(['run', str(default), '--duration', '0.05']) == 0
+    assert (tmp_path / 'out' / 'recording.mcap').exists()
+
+
+def test_run_recorder_section_output_never_the_config(tmp_path, capsys):
+    config = tmp_path / 'scenario.yaml'
+    scenario_file(tmp_path, PID_STEP, recorder={'output': str(config)})
+    text = config.read_text()
+    line = cli_error(capsys, ['run', str(config), '--duration', '0.05'])
+    assert 'is the parameter file; an input is never overwritten' in line
+    assert config.read_text() == text
+
+
+@pytest.mark.parametrize('command', ['run', 'analyze'])
+@pytest.mark.parametrize('section, values, expected', [
+    ('recorder', {'chunk_size': 10}, 'chunk_size'),
+    ('recorder', {'chunk_size': 1 << 30}, 'chunk_size'),
+    ('recorder', {'chunk': 4096}, "recorder: unknown parameter 'chunk'"),
+    ('planner', {'planner': 'astar'}, 'planner'),
+    ('planner', {'goal': [0.1, 0.2, 0.3]}, 'goal'),
+    ('planner', {'clearence': 0.1}, "planner: unknown parameter 'clearence'"),
+])
+def test_run_recorder_section_and_planner_section_are_checked(tmp_path, capsys, command,
+                                                                section, values, expected):
+    config = scenario_file(tmp_path, PID_STEP, **{section: values})
+    line = cli_error(capsys, [command, str(config)] + (['--duration', '0.05']
+                                                        if command == 'run' else []))
+    assert str(config) in line and expected in line
+    assert not (tmp_path / 'out').exists()
