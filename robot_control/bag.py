@@ -130,8 +130,10 @@ class _ChunkFlushedFile:
     ``atomic``: written as ``NAME.partial-PID`` (what a kill -9 leaves) and put in place
     under ``path`` only once complete (``outputs.OutputFile``)."""
 
-    def __init__(self, path: Path, atomic: bool = True) -> None:
+    def __init__(self, path: Path, atomic: bool = True, keep_unfinished: bool = False
+                 ) -> None:
         self.closed = False
+        self.keep_unfinished = keep_unfinished  # a close that failed leaves the partial file
         self.output = OutputFile(path) if atomic else None
         self._fd = os.open(path if self.output is None else self.output.temporary,
                            os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
@@ -153,13 +155,13 @@ class _ChunkFlushedFile:
 
     def close(self, complete: bool = True) -> None:
         """Close the file (idempotent); an atomic one is put in place when ``complete``,
-        else removed."""
+        else removed (kept where ``keep_unfinished``: ``bag recover`` reads it)."""
         if not self.closed:
             self.closed = True
             os.close(self._fd)
             if self.output is not None and complete:
                 self.output.commit()
-            elif self.output is not None:
+            elif self.output is not None and not self.keep_unfinished:
                 self.output.discard()
 
     def close_after(self, finish: Callable[[], None]) -> None:
@@ -175,20 +177,26 @@ class _ChunkFlushedFile:
 
 class _FlushedWriter:
     """What both writers share: the chunk-flushed file, the sequence, closing. ``atomic``:
-    the bag appears under ``path`` only once closed (``_ChunkFlushedFile``); otherwise it
-    streams to ``path`` itself, as ``ros2 bag record`` does -- what the recorder node wants: a
-    kill -9 leaves the readable part there."""
+    the bag appears under ``path`` only once closed (``_ChunkFlushedFile``): until then it is
+    ``NAME.partial-PID`` (``writing``), which a kill -9 leaves for ``bag recover``; otherwise
+    it streams to ``path`` itself."""
 
-    def __init__(self, path: str | Path, atomic: bool) -> None:
+    def __init__(self, path: str | Path, atomic: bool, keep_unfinished: bool = False) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = _ChunkFlushedFile(self.path, atomic)
+        self._file = _ChunkFlushedFile(self.path, atomic, keep_unfinished)
         self._sequence = 0
         self.closed = False
         self._topics_written = _TopicCounts()
 
     def _started(self, mcap_writer: Any) -> None:
         self._mcap = mcap_writer
+
+    @property
+    def writing(self) -> Path:
+        """The file written until the bag is closed (``path`` itself unless ``atomic``)."""
+        output = self._file.output
+        return self.path if output is None else output.temporary
 
     def _next_sequence(self, topic: str, log_time_ns: int) -> int:
         """The next message's sequence number; counts it for the rosbag2 metadata."""
@@ -243,14 +251,15 @@ class BagWriter(_FlushedWriter):
 
 
 class RawBagWriter(_FlushedWriter):
-    """Write messages that are already CDR-serialized (from rclpy raw subscriptions); by
-    default streamed to ``path`` as they come, as the recorder node wants (``_FlushedWriter``).
-    """
+    """Write messages that are already CDR-serialized (from rclpy raw subscriptions), as the
+    recorder node does: under ``NAME.partial-PID`` until closed, then renamed onto ``path``
+    (``atomic``, see ``_FlushedWriter``); a close that fails (a full disk) leaves the partial
+    file, the recording so far, for ``bag recover``."""
 
     def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 atomic: bool = False) -> None:
+                 atomic: bool = True) -> None:
         from mcap.writer import CompressionType, Writer
-        super().__init__(path, atomic)
+        super().__init__(path, atomic, keep_unfinished=True)
         self._writer = Writer(cast(Any, self._file), chunk_size=chunk_size,
                               compression=CompressionType.ZSTD)
         self._writer.start(profile='ros2', library='robot_control')

@@ -240,8 +240,11 @@ def _plot(args: argparse.Namespace) -> int:
     if args.scenario:
         inputs[Path(args.scenario)] = 'the parameter file'
     _plot_output(output, '--output', {bag: 'the bag', **inputs})
-    for line in plot_bag(bag, output, scenario, args.joint).lines():
+    result = plot_bag(bag, output, scenario, args.joint)
+    for line in result.lines():
         print(line)
+    for line in result.warnings:  # (after the summary: the last word the user sees)
+        print(f'robot-control: warning: {line}', file=sys.stderr)
     return 0
 
 

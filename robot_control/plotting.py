@@ -419,6 +419,9 @@ class BagPlot:
     predictions: dict[str, StepPrediction] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
     scenario: str = ''  # the parameter file the predictions come from
+    # what the user must hear (robot-control plot: stderr): metrics cut short by a corrupt
+    # chunk, or none where it hid the step
+    warnings: list[str] = field(default_factory=list)
 
     def lines(self) -> list[str]:
         """The summary printed by ``robot-control plot``."""
@@ -581,6 +584,7 @@ def plot_bag(bag: str | Path, output: str | Path | None = None,
         result.scenario = scenario.path.name if scenario.path else scenario.controller_name
     positions = series.positions
     refused: dict[str, list[str]] = {}
+    gaps = data_gaps(series)
     for name in joints:
         reference = _reference(series, name)
         q = _joint_positions(series, name)
@@ -588,6 +592,9 @@ def plot_bag(bag: str | Path, output: str | Path | None = None,
         if reference is not None and q is not None and positions is not None:
             step = measured_step(positions.time, q, reference.time, reference.column(name),
                                  name, band)
+            if step is not None and gaps:
+                step = _intact_step(result, gaps, positions.time, q, reference, name, step,
+                                    band)
         result.steps[name] = step
         if scenario is not None and step is not None:
             try:
@@ -604,6 +611,57 @@ def plot_bag(bag: str | Path, output: str | Path | None = None,
                                    'prediction ignores the voltage limit')
     _draw(result, joint, plt)
     return result
+
+
+def data_gaps(series: BagSeries) -> list[tuple[float, float]]:
+    """Where a bag with corrupt chunks has no data: each corrupt chunk's span of log times
+    (the stamps, in our bags) and every gap of more than 1.5 periods in its joint states'
+    stamps (a recorder that logged receive time); [] for a bag without corrupt chunks."""
+    if not series.corrupt:
+        return []
+    gaps = [(c.start_ns * 1e-9, c.end_ns * 1e-9) for c in series.corrupt]
+    if series.positions is not None and series.positions.time.size > 2:
+        t = series.positions.time
+        steps = np.diff(t)
+        period = float(np.median(steps))
+        chunks = list(gaps)
+        for k in np.nonzero(steps > 1.5 * period)[0]:
+            lo, hi = float(t[k]) + 0.5 * period, float(t[k + 1]) - 0.5 * period
+            if not any(start <= hi and end >= lo for start, end in chunks):
+                gaps.append((lo, hi))  # (one a chunk's span does not say already)
+    return sorted(gaps)
+
+
+def _intact_step(result: BagPlot, gaps: list[tuple[float, float]], times: np.ndarray,
+                 position: np.ndarray, reference: Series, joint: str, step: StepResponse,
+                 band: float) -> StepResponse | None:
+    """``step`` measured on the intact span only -- from the step to the first gap after it
+    (a corrupt chunk's) -- or None where a gap hides the step itself (its time or the joint's
+    value then); a warning in ``result`` says which."""
+    before = reference.time[reference.time < step.time]
+    earlier = times[times < step.time]
+    previous = min(before[-1] if before.size else -np.inf,
+                   earlier[-1] if earlier.size else -np.inf)
+    for start, end in gaps:
+        if start < step.time and end > previous:
+            result.warnings.append(f'{joint}: no step metrics: a corrupt chunk dropped t = '
+                                   f'{start:.6g} .. {end:.6g} s, where the step is (its time '
+                                   'and the joint\'s value there are lost)')
+            return None
+    if not any(start >= step.time for start, _ in gaps):
+        return step
+    cut, end = min((start, end) for start, end in gaps if start >= step.time)
+    keep = times < cut
+    intact = measured_step(times[keep], position[keep], reference.time[reference.time < cut],
+                           reference.column(joint)[reference.time < cut], joint, band)
+    if intact is None:
+        result.warnings.append(f'{joint}: no step metrics: a corrupt chunk dropped t >= '
+                               f'{cut:.6g} s, too soon after the step at {step.time:.6g} s')
+        return None
+    result.warnings.append(f'{joint}: step metrics on the intact span t = {step.time:.6g} .. '
+                           f'{float(times[keep][-1]):.6g} s only: a corrupt chunk dropped t = '
+                           f'{cut:.6g} .. {end:.6g} s (nothing measured across the gap)')
+    return intact
 
 
 def bag_controllers(series: BagSeries) -> list[str]:

@@ -115,3 +115,59 @@ def test_run_recorder_section_and_planner_section_are_checked(tmp_path, capsys, 
                                                         if command == 'run' else []))
     assert str(config) in line and expected in line
     assert not (tmp_path / 'out').exists()
+
+
+# -- plot across a corrupt chunk -------------------------------------------------------------
+
+def corrupted(bag, chunk_number, tmp_path):
+    """A copy of ``bag`` with 50 bytes zeroed inside its ``chunk_number``-th chunk; that
+    chunk's index entry (its message time span)."""
+    from mcap.reader import make_reader
+    with open(bag, 'rb') as stream:
+        chunk = make_reader(stream).get_summary().chunk_indexes[chunk_number]
+    data = bytearray(bag.read_bytes())
+    middle = chunk.chunk_start_offset + chunk.chunk_length // 2
+    data[middle:middle + 50] = bytes(50)
+    bad = tmp_path / f'bad{chunk_number}.mcap'
+    bad.write_bytes(bytes(data))
+    return bad, chunk
+
+
+@pytest.fixture(scope='module')
+def step_run(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bags') / 'pid_step_1s.mcap'
+    log = run(load_scenario(PID_STEP), 1.0, record=path)  # four chunks of 0.25 s
+    return path, log
+
+
+def test_plot_corrupt_chunk_after_the_step_measures_the_intact_span_and_says_so(
+        step_run, tmp_path, capsys):
+    from robot_control.metrics import step_metrics
+    bag, log = step_run
+    bad, chunk = corrupted(bag, 2, tmp_path)
+    assert main(['plot', str(bad), '--output', str(tmp_path / 'bad.png')]) == 0
+    captured = capsys.readouterr()
+    warnings = captured.err.strip().splitlines()
+    lost = chunk.message_start_time * 1e-9
+    assert len(warnings) == 1 and warnings[0].startswith(
+        'robot-control: warning: joint1: step metrics on the intact span t = 0.1 .. ')
+    assert f'a corrupt chunk dropped t = {lost:.6g} .. ' in warnings[0]
+    # the metrics of the run's own log up to the chunk, not across the gap
+    time, q = np.asarray(log.time), np.asarray(log.position)[:, 0]
+    keep = (time >= 0.1 - 1e-12) & (time < lost)
+    start = q[np.nonzero(time <= 0.1 + 1e-12)[0][-1]]
+    expected = step_metrics(time[keep] - 0.1, q[keep], 0.2, start)
+    whole = step_metrics(time[time >= 0.1 - 1e-12] - 0.1, q[time >= 0.1 - 1e-12], 0.2, start)
+    assert expected.steady_state_error != pytest.approx(whole.steady_state_error, abs=1e-4)
+    assert f'{expected.steady_state_error:+.4g} rad' in captured.out
+    assert f'{expected.overshoot:.4g} %' in captured.out
+
+
+def test_plot_corrupt_chunk_holding_the_step_gives_no_metrics(step_run, tmp_path, capsys):
+    bag, _ = step_run
+    bad, _ = corrupted(bag, 0, tmp_path)  # t = 0 .. 0.25 s: the step at 0.1 s is lost
+    assert main(['plot', str(bad), '--output', str(tmp_path / 'bad.png')]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.startswith('robot-control: warning: joint1: no step metrics: a '
+                                   'corrupt chunk dropped t = 0 .. ')
+    assert 'rise time' not in captured.out

@@ -319,8 +319,11 @@ def test_player_feeds_the_golden_bag_into_a_live_controller(ros_graph):
     assert 'played 500 ticks: /motor_voltage largest difference 0 V' in ros_graph.log('player')
 
 
-@pytest.mark.parametrize('stop', ['kill -9', 'SIGINT'])
+@pytest.mark.parametrize('stop', ['kill -9', 'SIGINT', 'SIGTERM'])
 def test_recorder_leaves_a_readable_bag(ros_graph, tmp_path, stop):
+    """The bag is written as OUTPUT.partial-PID and renamed once complete: SIGINT and
+    SIGTERM leave the complete bag under its name, kill -9 the partial file (never half a
+    bag under the name), which bag recover completes."""
     from pathlib import Path
 
     from rosbags.highlevel import AnyReader
@@ -337,9 +340,16 @@ def test_recorder_leaves_a_readable_bag(ros_graph, tmp_path, stop):
     states = Collector(ros_graph, JointState, '/joint_states', KEEP_ALL)
     ros_graph.start('robot_control.nodes.joint_pid_controller', *params('pid_step.yaml'))
     ros_graph.spin_until(lambda: states.last_stamp() > 1.0, 30, '1 s of sim time')
-    ros_graph.stop(recorder, signal.SIGKILL if stop == 'kill -9' else signal.SIGINT)
+    ros_graph.stop(recorder, {'kill -9': signal.SIGKILL, 'SIGINT': signal.SIGINT,
+                              'SIGTERM': signal.SIGTERM}[stop])
+    partial = list(tmp_path.glob('recording.mcap.partial-*'))
+    if stop == 'kill -9':
+        assert not bag.exists() and len(partial) == 1
+        bag = partial[0]
+    else:
+        assert bag.exists() and not partial
     ours = read_bag(bag)
-    assert ours.summary == (stop == 'SIGINT') and not ours.corrupt
+    assert ours.summary == (stop != 'kill -9') and not ours.corrupt
     recorded = ours.topic('/joint_states')
     stamps = [m.log_time_ns for m in recorded]
     assert stamps == sorted(stamps) and len(stamps) > 500

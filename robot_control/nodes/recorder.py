@@ -2,7 +2,10 @@
 
 Messages are taken as rclpy serialized CDR (raw subscriptions) and written with the ros2
 profile and the Jazzy ros2msg schemas, in small chunks flushed at once, so ``kill -9`` loses
-at most the chunk being filled. Log time is the message's header stamp when it has one (every
+at most the chunk being filled. The bag is written as ``OUTPUT.partial-PID`` and renamed onto
+``output`` once complete (SIGINT/SIGTERM: the summary written, then the rename), so the name
+never holds half a bag; a crash leaves the partial file, which ``robot-control bag recover``
+completes. Log time is the message's header stamp when it has one (every
 per-tick topic of the graph has), else the node's clock (sim time with use_sim_time). The
 graph's topics -- and a controller's ``/<name>/desired`` and ``/<name>/state`` named in
 ``topics`` -- are subscribed at start, before any publisher exists, so nothing from t = 0 is
@@ -74,7 +77,8 @@ class RecorderNode(Node):
         self.create_timer(0.1, self._discover)
         self.create_timer(0.05, self._report_progress)
         self._discover()
-        self.get_logger().info(f'recording {", ".join(self.wanted)} to {self.output}')
+        self.get_logger().info(f'recording {", ".join(self.wanted)} to {self.output} (as '
+                               f'{self.bag.writing.name} until it is complete)')
 
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
@@ -108,8 +112,9 @@ class RecorderNode(Node):
             except OSError as error:  # disk full: say it once; the bag so far stays readable
                 self.failed = True
                 self.get_logger().error(f'recording stopped after {self.count} messages: '
-                                        f'{error.strerror or error}; {self.output} is readable '
-                                        'up to there (robot-control bag recover completes it)')
+                                        f'{error.strerror or error}; {self.bag.writing} is '
+                                        'readable up to there (robot-control bag recover '
+                                        'completes it)')
                 self.destroy_publisher(self.progress_pub)  # the graph waits for it no more
                 self.progress_pub = None
                 return
@@ -159,11 +164,14 @@ class RecorderNode(Node):
                 executor.spin_once(timeout_sec=0.01)
 
     def close(self) -> None:
-        """Finish the bag (summary, footer)."""
+        """Finish the bag (summary, footer) and put it in place under ``output``."""
         try:
             self.bag.close()
         except OSError as error:
-            self.get_logger().error(f'the bag summary could not be written: {error}')
+            self.get_logger().error(f'the bag summary could not be written: {error}; '
+                                    f'{self.bag.writing} holds the recording (robot-control '
+                                    'bag recover completes it)')
+            return
         self.get_logger().info(f'wrote {self.count} messages to {self.output}')
 
 
