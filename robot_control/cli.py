@@ -34,6 +34,8 @@ PLAN_TRACKING_TOLERANCE = 0.05  # rad: `plan --run` off the path by more: it did
 LOG_ROWS = 20_000  # what the plot and the summary keep of a long run (memory stays flat)
 DESIGN_ZETA = 0.7  # analyze --omega-n without --zeta
 LONGEST_RUN = 2**31 - 1  # s: the last sim time a ROS stamp holds (builtin_interfaces/Time.sec)
+PROBE_TICKS = 1000  # a recorded run this long measures the bytes a tick of the bag takes
+LARGE_BAG = 1 << 30  # bytes: a bag estimated larger is announced before the run
 
 
 def _writable(path: Path, what: str, inputs: Mapping[Path, str] | None = None,
@@ -145,6 +147,43 @@ def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
         raise ConfigError(f'--record and --plot are the same file ({args.record})')
 
 
+def _size(count: float) -> str:
+    """Bytes for a person: '1.6 TB', '300 kB' (powers of 1000, as df -H)."""
+    for unit, scale in (('TB', 1e12), ('GB', 1e9), ('MB', 1e6), ('kB', 1e3)):
+        if count >= scale:
+            return f'{count / scale:.3g} {unit}'
+    return f'{count:.0f} B'
+
+
+def _check_bag_size(args: argparse.Namespace, scenario: Scenario, period: float) -> None:
+    """Refuse, before the run, a recording the free disk cannot hold; announce a large one.
+    The bytes a tick takes are measured, not guessed: the scenario recorded for PROBE_TICKS
+    ticks by the same writer (to a temporary directory), its size over its ticks (the bag's
+    fixed part included: an estimate on the high side) times the run's ticks. Runs of fewer
+    than 4 x PROBE_TICKS ticks are not probed (a few MB at most)."""
+    import shutil
+    from robot_control.runner import run
+    ticks = int(round(args.duration / period))
+    if ticks <= 4 * PROBE_TICKS:
+        return
+    with tempfile.TemporaryDirectory(prefix='robot-control-probe-') as folder:
+        probe = Path(folder) / 'probe.mcap'
+        run(scenario, PROBE_TICKS * period, record=probe)
+        per_tick = probe.stat().st_size / PROBE_TICKS
+    estimate = per_tick * ticks
+    target = Path(os.path.realpath(args.record)).parent
+    while not target.exists():
+        target = target.parent
+    free = shutil.disk_usage(target).free
+    how = (f'{ticks} ticks x {per_tick:.0f} B a tick, measured on a {PROBE_TICKS}-tick '
+           'recording')
+    if estimate > free:
+        raise ConfigError(f'--record {args.record}: the bag would take about '
+                          f'{_size(estimate)} ({how}); {target} has {_size(free)} free')
+    if estimate > LARGE_BAG:
+        print(f'bag: about {_size(estimate)} estimated ({how}; {_size(free)} free)')
+
+
 def _file_identity(path: str) -> tuple[int, int, int] | None:
     """(device, inode, mtime) of ``path``, None where there is none: a new file differs."""
     try:
@@ -170,6 +209,8 @@ def _run(args: argparse.Namespace) -> int:
     if not args.record:  # the file's recorder section records as the graph's recorder does
         args.record = recorder_output(scenario)
     _check_run_outputs(args, sim['control_period'])
+    if args.record:
+        _check_bag_size(args, scenario, sim['control_period'])
     before = _file_identity(args.record) if args.record else None
     try:
         log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS)

@@ -171,3 +171,37 @@ def test_plot_corrupt_chunk_holding_the_step_gives_no_metrics(step_run, tmp_path
     assert captured.err.startswith('robot-control: warning: joint1: no step metrics: a '
                                    'corrupt chunk dropped t = 0 .. ')
     assert 'rise time' not in captured.out
+
+
+# -- the bag's size, estimated before the run -------------------------------------------------
+
+def test_run_disk_too_small_for_the_bag_is_refused_before_the_run(tmp_path, capsys,
+                                                                 monkeypatch):
+    import shutil
+    from collections import namedtuple
+    usage = namedtuple('usage', 'total used free')
+    monkeypatch.setattr(shutil, 'disk_usage', lambda path: usage(200e9, 100e9, 100e9))
+    bag = tmp_path / 'out.mcap'
+    line = cli_error(capsys, ['run', str(PID_STEP), '--duration', '1e7', '--record', str(bag)])
+    # 1e10 ticks of about 200 B each (measured on this scenario's bag: 211 B)
+    size, unit = line.split('the bag would take about ')[1].split()[:2]
+    assert unit == 'TB' and 1.5 < float(size) < 3.0, line
+    assert '(10000000000 ticks x ' in line and f'{tmp_path} has 100 GB free' in line
+    assert not list(tmp_path.iterdir())  # nothing written, not even a partial bag
+
+
+def test_run_large_bag_estimate_is_printed_and_close_to_the_bag_written(tmp_path, capsys,
+                                                                        monkeypatch):
+    from robot_control import cli
+    monkeypatch.setattr(cli, 'LARGE_BAG', 0)  # (every probed bag is "large")
+    bag = tmp_path / 'out.mcap'
+    assert main(['run', str(PID_STEP), '--duration', '4.5', '--record', str(bag)]) == 0
+    out = capsys.readouterr().out
+    estimate = next(line for line in out.splitlines() if line.startswith('bag: about '))
+    size, unit = estimate.split()[2:4]
+    assert '4500 ticks x ' in estimate
+    scale = {'kB': 1e3, 'MB': 1e6}[unit]
+    assert float(size) * scale == pytest.approx(bag.stat().st_size, rel=0.15)
+    # a short run is not probed: nothing announced
+    assert main(['run', str(PID_STEP), '--duration', '0.5', '--record', str(bag)]) == 0
+    assert 'bag: about' not in capsys.readouterr().out
