@@ -213,7 +213,9 @@ def _run(args: argparse.Namespace) -> int:
         _check_bag_size(args, scenario, sim['control_period'])
     before = _file_identity(args.record) if args.record else None
     try:
-        log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS)
+        log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS,
+                  warn=lambda line: print(f'robot-control: warning: {line}', file=sys.stderr,
+                                          flush=True))
     except KeyboardInterrupt:  # (the runner has closed the bag: complete up to here)
         bag = ''
         if args.record and _file_identity(args.record) not in (None, before):
@@ -448,7 +450,7 @@ def parser() -> argparse.ArgumentParser:
     run_p = sub.add_parser('run', help='run a scenario (plant + controller) in lockstep')
     run_p.add_argument('config', help='ROS 2 parameter file (config/*.yaml)')
     run_p.add_argument('--duration', type=float, default=2.0, help='sim seconds (default 2)')
-    run_p.add_argument('--record', help='write an MCAP bag here (default: the file\'s '
+    run_p.add_argument('--record', help="write an MCAP bag here (default: the file's "
                        'recorder.output, where it has a recorder section; as OUT.partial-PID '
                        'until it is complete: a crash leaves that file, bag recover completes '
                        'it)')

@@ -646,7 +646,7 @@ def _intact_step(result: BagPlot, gaps: list[tuple[float, float]], times: np.nda
         if start < step.time and end > previous:
             result.warnings.append(f'{joint}: no step metrics: a corrupt chunk dropped t = '
                                    f'{start:.6g} .. {end:.6g} s, where the step is (its time '
-                                   'and the joint\'s value there are lost)')
+                                   "and the joint's value there are lost)")
             return None
     if not any(start >= step.time for start, _ in gaps):
         return step

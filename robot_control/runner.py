@@ -44,6 +44,7 @@ class RunLog:
     measurement_faults: int = 0  # ticks the controller got a non-finite measurement
     fault: str = ''  # why the run stopped early (the simulation diverged), '' otherwise
     recording_error: str = ''  # why the recording failed (then no bag is left)
+    warnings: list[str] = field(default_factory=list)  # said during the run (robot_control.reach)
     final_state: dict[str, np.ndarray] = field(default_factory=dict)  # the last ~/state
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -196,7 +197,8 @@ def build(scenario: Scenario, edit: Callable | None = None) -> tuple[Any, Contro
 def run(scenario: Scenario, duration: float, record: str | Path | None = None,
         edit: Callable | None = None,
         on_tick: Callable[[Any, Controller, int], None] | None = None,
-        max_log_rows: int | None = None, trajectory: Any = None) -> RunLog:
+        max_log_rows: int | None = None, trajectory: Any = None,
+        warn: Callable[[str], None] | None = None) -> RunLog:
     """Run ``duration`` seconds of sim time; ``on_tick(plant, controller, k)`` may intervene
     (a state it writes into the plant's MjData by hand: ``plant.reset_sensors()`` after it, so
     that the next measurement is checked -- the plant vouches only for states MuJoCo stepped).
@@ -205,7 +207,10 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     controller's built-in reference, as a JointTrajectory on its ``~/reference`` does over ROS.
 
     The log keeps every tick, or with ``max_log_rows`` every k-th so that memory stays flat on
-    a long run (the bag, when recorded, keeps every tick)."""
+    a long run (the bag, when recorded, keeps every tick).
+
+    A target the law does not reach (``robot_control.reach``: the error stays large and stops
+    shrinking) is said once in ``log.warnings`` and, as it happens, to ``warn``."""
     if record:
         start_writer_process()  # (its start overlaps building the plant)
     plant, controller = build(scenario, edit)
@@ -218,6 +223,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     if estimating:
         log.estimate_names = tuple(getattr(controller, 'estimated_names'))
         log.estimate_truth = getattr(controller, 'true_values')()
+    from robot_control.reach import monitor_for
+    monitor = monitor_for(controller)
     recorder = BagRecorder(record, scenario.controller_name, dt, robot.joint_names,
                            robot.motor_joint_names,
                            robot.ft_frame if robot.has_ft_sensor else None,
@@ -235,6 +242,12 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
             reference = controller.reference(measurement.time) if trajectory is None \
                 else ReferenceSample.of(trajectory, measurement.time)
             command = controller.step(measurement, reference, dt)
+            if monitor is not None:
+                stalled = monitor.update(measurement, reference)
+                if stalled:
+                    log.warnings.append(stalled)
+                    if warn is not None:
+                        warn(stalled)
             try:
                 plant.command(command)
             except CommandError:

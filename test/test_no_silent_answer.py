@@ -65,7 +65,7 @@ def test_plot_scenario_other_robot_is_refused(pid_bag, tmp_path, capsys):
     line = cli_error(capsys, ['plot', str(pid_bag), '--scenario', str(other), '--output',
                               str(tmp_path / 'x.png')])
     assert "runs robot 'two_link_arm' (joints joint1, joint2)" in line
-    assert "joint states are of joint1: another robot" in line
+    assert 'joint states are of joint1: another robot' in line
 
 
 # -- run and the recorder / planner sections -------------------------------------------------
@@ -205,3 +205,84 @@ def test_run_large_bag_estimate_is_printed_and_close_to_the_bag_written(tmp_path
     # a short run is not probed: nothing announced
     assert main(['run', str(PID_STEP), '--duration', '0.5', '--record', str(bag)]) == 0
     assert 'bag: about' not in capsys.readouterr().out
+
+
+# -- a target not reached: warned about during the run ------------------------------------------
+
+def test_run_unreachable_target_detector_warns_once_on_a_stall_never_on_progress():
+    from robot_control.reach import StalledError
+    times = np.arange(0.0, 3.0, 0.001)
+
+    def first_warning(errors):
+        stalled = StalledError('test', 0.05, 'mrad', 1e3, window=0.5)
+        lines = [(t, stalled.update(t, e)) for t, e in zip(times, errors)]
+        said = [(t, line) for t, line in lines if line]
+        return said, stalled
+    said, stalled = first_warning(np.full(times.size, 0.2))  # stuck: two windows, then once
+    assert len(said) == 1 and said[0][0] == pytest.approx(1.0, abs=2e-3)
+    assert 'stayed above 50 mrad for 1 s' in said[0][1] and 'now 200 mrad' in said[0][1]
+    assert stalled.warning == said[0][1]
+    # stuck but oscillating (a circle beyond the workspace): still a stall
+    said, _ = first_warning(0.2 + 0.1 * np.sin(2 * np.pi * 3 * times))
+    assert len(said) == 1
+    # converging slowly, above the threshold all along (a 1.5 s time constant): no warning
+    said, _ = first_warning(0.2 + 0.8 * np.exp(-times / 1.5))
+    assert said == []
+    # a stall, the error back below the threshold (warning cleared), then a second stall
+    errors = np.where((times > 1.2) & (times < 1.3), 0.0, 0.2)
+    said, stalled = first_warning(errors)
+    assert [round(t, 1) for t, _ in said] == [1.0, 2.3] and stalled.warning
+    # a threshold off by 2: 0.09 stuck is no stall at 0.1 (it is at 0.05)
+    stalled = StalledError('test', 0.1, 'mrad', 1e3, window=0.5)
+    assert not any(stalled.update(t, 0.09) for t in times)
+
+
+def test_run_unreachable_target_off_the_arms_plane_warns_on_stderr(tmp_path, capsys):
+    # the two-link arm moves in x-z: a pose 0.1 m off that plane is inside its reach sphere
+    # (the check before the run passes it) and no configuration gets the tool there
+    config = scenario_file(tmp_path, CONFIG / 'two_link_task_circle.yaml',
+                           inverse_dynamics_controller={'target': {
+                               'type': 'pose', 'position': [0.3, 0.1, 0.3], 'duration': 0.5,
+                               'start_time': 0.0}})
+    assert main(['run', str(config), '--duration', '2']) == 0
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        'robot-control: warning: the tool position error has stayed above 10 mm for '), \
+        captured.err
+    assert 'the target may be out of reach' in lines[0]
+    assert 'now 100 mm' in lines[0]  # the y offset the plane cannot take
+
+
+def test_run_unreachable_target_a_wall_in_the_way_warns_and_reachable_runs_do_not(capsys):
+    log = run(load_scenario(CONFIG / 'two_link_wall.yaml'), 1.5)  # a joint PD into the wall
+    assert len(log.warnings) == 1 and 'joint tracking error has stayed above 50 mrad' \
+        in log.warnings[0]
+    for name in ('two_link_task_circle.yaml', 'two_link_payload_robust.yaml',
+                 'two_link_passivity.yaml', 'pid_windup.yaml'):
+        assert run(load_scenario(CONFIG / name), 2.0).warnings == [], name
+    # a wall in the way of the impedance law is its force, not a failure: not watched
+    assert run(load_scenario(CONFIG / 'two_link_wall_impedance.yaml'), 1.5).warnings == []
+
+
+@pytest.mark.ros
+def test_run_unreachable_target_node_warns_in_its_log_and_on_diagnostics(ros_graph):
+    """The controller node's reach monitor is the runner's (robot_control.reach): the joint
+    PD into the wall of two_link_wall says so once in its log and WARN on /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from sensor_msgs.msg import JointState
+
+    from ros_harness import Collector, diagnostic, params, stamp_of
+    states = Collector(ros_graph, JointState, '/joint_states')
+    diagnostics = Collector(ros_graph, DiagnosticArray, '/diagnostics')
+    ros_graph.start('sim_bridge.node', *params('two_link_wall.yaml'))
+    ros_graph.start('robot_control.nodes.joint_pd_controller', *params('two_link_wall.yaml'),
+                    label='controller')
+    ros_graph.spin_until(lambda: states.messages and stamp_of(states.messages[-1]) > 1.2, 60,
+                         '1.2 s of sim time')
+    entry = ros_graph.spin_until(lambda: (lambda e: e if e is not None and e.level ==
+                                          DiagnosticStatus.WARN else None)(
+        diagnostic(diagnostics, '/joint_pd_controller')), 5, 'WARN on /diagnostics')
+    assert entry.message.startswith('the joint tracking error has stayed above 50 mrad')
+    log = ros_graph.log('controller')
+    assert log.count('the target may be out of reach') == 1, log

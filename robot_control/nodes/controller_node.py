@@ -41,6 +41,7 @@ from robot_control.nodes.common import (COMMANDS, DISCOVERY_SETTLE, LATEST, PUBL
                                         Diagnostics,
                                         QUIET_PUBLISHER, QUIET_SUBSCRIPTION, STREAM, changes_of,
                                         declare_table, node_names, spin_node, validating)
+from robot_control.reach import ReachMonitor, monitor_for
 from robot_control.signals import ReferenceSample
 from robot_control.task_space import quaternion_matrix
 from robot_control.ticks import TickAssembler
@@ -64,6 +65,7 @@ class ControllerNode(Node):
         self.last_answer: bytes | None = None  # CDR, re-sent as it is
         self._wire: dict[str, wire.ShapedEncoder] = {}
         self.trajectory: Trajectory | None = None
+        self.reach: ReachMonitor | None = None
         self.torque_per_amp = np.zeros(0)
         self.assembler = TickAssembler((STATES, APPLIED))
         self.source = self.get_fully_qualified_name()
@@ -190,6 +192,8 @@ class ControllerNode(Node):
                                             else 0),
                   'fault': controller.fault if controller else ''}
         warning = getattr(controller, 'tare_refused', '') if controller else ''
+        if not warning and controller is not None and self.reach is not None:
+            warning = self.reach.warning
         fields |= {'frozen_ticks': str(controller.frozen_ticks if controller else 0),
                    'resumes': str(controller.resumes if controller else 0),
                    'refused_inputs': ', '.join(f'{k}: {v}' for k, v in
@@ -240,6 +244,7 @@ class ControllerNode(Node):
                                     'not controlling until a valid set is given')
             return
         self.torque_per_amp = msgs.torque_per_amp(robot.motors)
+        self.reach = monitor_for(self.controller)  # a target not reached: WARN (once)
         self._wire = {name: wire.ShapedEncoder(msgtype) for name, msgtype in (
             ('voltage', msgs.JOINT_STATE), ('desired', msgs.JOINT_TRAJECTORY),
             ('state', msgs.JOINT_STATE))}
@@ -397,6 +402,8 @@ class ControllerNode(Node):
         elif self.last_stamp is not None and stamp < self.last_stamp:
             controller.reset()  # the simulation was reset (or restarted)
             self.assembler.clear()
+            if self.reach is not None:
+                self.reach.reset()
         self.last_stamp = stamp
         reference = self._reference(measurement.time)
         if self.assembler.contested:  # a second publisher's part came for this stamp
@@ -404,6 +411,10 @@ class ControllerNode(Node):
                                       'contested (a part of it came twice, different)')
         else:
             command = controller.step(measurement, reference, dt)
+            stalled = self.reach.update(measurement, reference) if self.reach else ''
+            if stalled:  # logged once; WARN on ~/status and /diagnostics while it lasts
+                self.get_logger().warn(stalled)
+                self._publish_status()
         if getattr(controller, 'tared', None) is not None or \
                 getattr(controller, 'tare_refused', '') != self._tare_said:
             self._after_tare(controller)
