@@ -135,15 +135,17 @@ def wrench_stamped(time: float, frame: str, wrench: np.ndarray) -> dict[str, Any
                        'torque': {'x': tx, 'y': ty, 'z': tz}}}
 
 
-def desired_point(time: float, joint_names: Sequence[str], reference: ReferenceSample
-                  ) -> dict[str, Any]:
-    """trajectory_msgs/JointTrajectory holding the one reference sample used at ``time``."""
-    return {'header': {'stamp': stamp(time), 'frame_id': ''},
+def desired_point(time: float, joint_names: Sequence[str], reference: ReferenceSample,
+                  effort: Sequence[float] = (), frame: str = '') -> dict[str, Any]:
+    """trajectory_msgs/JointTrajectory holding the one target sample a law used at ``time``:
+    the joint reference, or a task-space law's tool target (``joint_names`` the task axes
+    x, y, z[, rx, ry, rz], ``frame`` 'world', ``effort`` a force law's desired wrench)."""
+    return {'header': {'stamp': stamp(time), 'frame_id': frame},
             'joint_names': list(joint_names),
             'points': [{'positions': reference.position.tolist(),
                         'velocities': reference.velocity.tolist(),
                         'accelerations': reference.acceleration.tolist(),
-                        'effort': [],
+                        'effort': [float(f) for f in effort],
                         'time_from_start': {'sec': 0, 'nanosec': 0}}]}
 
 

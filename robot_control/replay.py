@@ -46,6 +46,7 @@ from robot_control.errors import BagError, ConfigError
 from robot_control.model import RobotDescription
 from robot_control.scenario import Scenario, load_scenario
 from robot_control.signals import Measurement, ReferenceSample
+from robot_control.task_space import TASK_AXES
 
 DEFAULT_TOLERANCE = 1e-9
 UNITS = {msgs.TOPIC_MOTOR_VOLTAGE: 'V'}
@@ -360,10 +361,20 @@ class _TickDecoder:
         return msgs.measurement_from_joint_state(
             message, None if wrench is None else wrench.message, self.torque_per_amp, voltage)
 
-    def reference(self, desired: BagMessage) -> ReferenceSample:
-        """The ReferenceSample of a one-point JointTrajectory."""
+    def reference(self, desired: BagMessage, controller: Controller) -> ReferenceSample:
+        """The ReferenceSample of a one-point JointTrajectory. A task-space law's tool target
+        (task axes x, y, z..., Controller.desired) is what the law computes itself from its
+        parameters: it is handed its own joint reference, which it does not use, as when the
+        bag was recorded."""
         message, robot = desired.message, self.robot
         where = f'{self.path}: {desired.topic} at t={desired.stamp_ns * 1e-9:.6f} s'
+        names = tuple(message.joint_names)
+        if names and names == TASK_AXES[:len(names)] and names != robot.joint_names:
+            if getattr(controller, 'task', None) is None:
+                raise BagError(f'{where}: a task-space target ({", ".join(names)}); '
+                               f'{controller.NODE_NAME} here follows joints (space: task '
+                               'recorded it?)')
+            return controller.reference(desired.stamp_ns * 1e-9)
         if tuple(message.joint_names) != robot.joint_names:
             raise BagError(f'{where}: joint names {list(message.joint_names)} do not match '
                            f'robot {robot.name!r} {list(robot.joint_names)}')
@@ -459,7 +470,7 @@ def _replay_stream(path: Path, scenario: Scenario, robot: RobotDescription, peri
         voltage = decoder.applied(group[msgs.TOPIC_APPLIED_VOLTAGE]) \
             if msgs.TOPIC_APPLIED_VOLTAGE in topics else state.last_command
         measurement = decoder.measurement(group[msgs.TOPIC_JOINT_STATES], wrench, voltage)
-        reference = decoder.reference(group[desired_topic])
+        reference = decoder.reference(group[desired_topic], controller)
         recorded = decoder.command(group[msgs.TOPIC_MOTOR_VOLTAGE])
         previous_ns = state.previous
         if previous_ns is None or abs(stamp_ns - previous_ns - period_ns) <= 1:

@@ -17,6 +17,7 @@ import numpy as np
 from robot_control import messages as msgs
 from robot_control.bag_blocks import TickBagProcess, start_writer_process
 from robot_control.controllers import CONTROLLERS, Controller
+from robot_control.controllers.base import Desired
 from robot_control.errors import CommandError
 from robot_control.scenario import Scenario
 from robot_control.signals import Measurement, ReferenceSample
@@ -88,11 +89,11 @@ class BagRecorder:
         # (no file under ``path`` until the bag is complete: the writer process writes it as
         # NAME.partial-PID and renames it at the end; a failed recording leaves neither)
 
-    def _messages(self, measurement: Measurement, reference: Any, command: np.ndarray,
+    def _messages(self, measurement: Measurement, reference: Desired, command: np.ndarray,
                   state: Mapping[str, np.ndarray]) -> list[tuple[str, str, dict[str, Any]]]:
         """One tick as the ROS graph carries it, every message stamped t_k: wrench, applied
-        volts, measurement (sim_bridge's order), then the controller's reference sample,
-        state and command."""
+        volts, measurement (sim_bridge's order), then the controller's target (``desired``:
+        Controller.desired), state and command."""
         time, motor_names = measurement.time, self.motor_names
         out = []
         if self.wrench_frame is not None:
@@ -105,19 +106,22 @@ class BagRecorder:
             (msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE,
              msgs.joint_state(measurement, msgs.SIM_BRIDGE)),
             (self.desired, msgs.JOINT_TRAJECTORY,
-             msgs.desired_point(time, self.joint_names, reference)),
+             msgs.desired_point(time, reference.names, reference.sample, reference.effort,
+                                reference.frame)),
             (self.state, msgs.JOINT_STATE, msgs.controller_state(time, state,
                                                                  self.state_names)),
             (msgs.TOPIC_MOTOR_VOLTAGE, msgs.JOINT_STATE,
              msgs.voltages(time, motor_names, command, self.source))]
 
-    def tick(self, measurement: Measurement, reference: Any, command: np.ndarray,
+    def tick(self, measurement: Measurement, reference: Desired, command: np.ndarray,
              state: Mapping[str, np.ndarray]) -> None:
-        """Record one tick (the first one fixes every topic's message shape)."""
+        """Record one tick (the first one fixes every topic's message shape); ``reference``:
+        the law's target at this tick (Controller.desired)."""
         m = measurement
+        sample = reference.sample
         parts: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort,
-                                  reference.position, reference.velocity,
-                                  reference.acceleration, *state.values(), command)
+                                  sample.position, sample.velocity, sample.acceleration,
+                                  reference.effort, *state.values(), command)
         if self.wrench_frame is not None:
             parts = (m.wrench, *parts)
         if self.bag is None:
@@ -254,7 +258,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                 log.rejected_commands += 1
             if recorder is not None and not log.recording_error:
                 try:
-                    recorder.tick(measurement, reference, command, controller.last_state)
+                    recorder.tick(measurement, controller.desired(measurement.time, reference),
+                                  command, controller.last_state)
                 except OSError as error:  # disk full: control goes on, the bag so far stays
                     log.recording_error = (f'recording stopped at t={measurement.time:.3f} s: '
                                            f'{error.strerror or error}')

@@ -24,6 +24,7 @@ from robot_control.trajectories import (quintic_acceleration_shape, quintic_velo
                                          smoothstep)
 
 PLANES = {'xz': (0, 2), 'xy': (0, 1), 'yz': (1, 2)}
+TASK_AXES = ('x', 'y', 'z', 'rx', 'ry', 'rz')  # ~/desired of a task-space law: world axes
 
 TASK_PARAMETERS = (
     ParamSpec('task.kp_position', 400.0, '1/s^2', 'K_P on the tool position error',
@@ -220,6 +221,19 @@ class TaskTarget:
         dp = position - x0
         return (x0 + s * dp, sd * dp, sdd * dp, R0 @ self.dynamics.rotation_exp(s * axis),
                 R0 @ axis * sd, R0 @ axis * sdd)
+
+    def desired(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x_d, x_d', x_d'') at ``time``, world axes, with the orientation's rotation vector
+        log(R_d), omega_d and omega_d' after them when the law controls it (6 rows): the
+        target the law follows. NaN before its first tick (the start pose is not known)."""
+        if self.start is None:
+            unknown = np.full(self.rows, np.nan)
+            return unknown, unknown.copy(), unknown.copy()
+        x_d, xd_d, xdd_d, R_d, w_d, wd_d = self.sample(time)
+        if self.rows == 3:
+            return x_d, xd_d, xdd_d
+        return (np.concatenate([x_d, self.dynamics.rotation_log(R_d)]),
+                np.concatenate([xd_d, w_d]), np.concatenate([xdd_d, wd_d]))
 
     def _circle(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A circle through the start position: phi ramps to full speed over half a period."""

@@ -286,3 +286,53 @@ def test_run_unreachable_target_node_warns_in_its_log_and_on_diagnostics(ros_gra
     assert entry.message.startswith('the joint tracking error has stayed above 50 mrad')
     log = ros_graph.log('controller')
     assert log.count('the target may be out of reach') == 1, log
+
+
+# -- ~/desired: the target the law follows -----------------------------------------------------
+
+@pytest.mark.parametrize('config, controller, effort', [
+    ('two_link_wall_impedance.yaml', 'impedance_controller', True),
+    ('two_link_task_circle.yaml', 'inverse_dynamics_controller', False),
+])
+def test_impedance_desired_is_the_task_target_the_law_uses(tmp_path, config, controller,
+                                                           effort):
+    from robot_control.bag import read_bag
+    from robot_control.replay import replay
+    bag = tmp_path / 'run.mcap'
+    run(load_scenario(CONFIG / config), 0.6, record=bag)
+    contents = read_bag(bag)
+    desired = contents.topic(f'/{controller}/desired')
+    states = contents.topic(f'/{controller}/state')
+    assert len(desired) == len(states) == 600
+    for point, state in zip(desired, states):
+        message = point.message
+        assert tuple(message.joint_names) == ('x', 'y', 'z')
+        assert message.header.frame_id == 'world'
+        values = dict(zip(state.message.name, state.message.position))
+        target = [values[f'desired_position.{i}'] for i in range(3)]
+        assert list(message.points[0].positions) == target  # what the law used, exactly
+        if effort:  # F_d: zero in the impedance mode (no force axis)
+            assert list(message.points[0].effort) == [values[f'desired_wrench.{i}']
+                                                      for i in range(3)]
+    # the target moves as the scenario says (the joint step it published before did not)
+    x = np.array([m.message.points[0].positions for m in desired])
+    xd = np.array([m.message.points[0].velocities for m in desired])
+    assert np.allclose(np.diff(x, axis=0) / 0.001, 0.5 * (xd[1:] + xd[:-1]), atol=2e-3)
+    if controller == 'inverse_dynamics_controller':  # on the 0.1 m circle through the start
+        radius = np.hypot(x[:, 0] - (x[0, 0] - 0.1), x[:, 2] - x[0, 2])
+        assert np.allclose(radius, 0.1, atol=1e-12) and np.allclose(x[:, 1], x[0, 1])
+        assert np.ptp(x[:, 2]) > 0.01  # (and it moved along it)
+    report = replay(bag, CONFIG / config, tolerance=1e-12)  # (the law computes it itself)
+    assert report.ok and report.ticks == 600, report.lines()
+
+
+def test_impedance_desired_of_a_task_law_into_a_joint_law_is_refused(tmp_path):
+    from robot_control.errors import BagError
+    from robot_control.replay import replay
+    bag = tmp_path / 'task.mcap'
+    run(load_scenario(CONFIG / 'two_link_task_circle.yaml'), 0.05, record=bag)
+    joint = scenario_file(tmp_path, CONFIG / 'two_link_task_circle.yaml',
+                          inverse_dynamics_controller={'space': 'joint', 'target': {}})
+    with pytest.raises(BagError, match='a task-space target .x, y, z.; '
+                       'inverse_dynamics_controller here follows joints'):
+        replay(bag, joint)

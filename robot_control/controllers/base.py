@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar, Mapping, NamedTuple
 
 import numpy as np
 
@@ -23,6 +23,19 @@ from robot_control.trajectories import quintic_velocity_shape, smoothstep
 
 
 _MEASURED = ('position', 'velocity', 'effort', 'voltage', 'wrench')
+_NO_EFFORT = np.zeros(0)
+
+
+class Desired(NamedTuple):
+    """What ``~/desired`` carries at a tick: the target the law follows. ``names``: the
+    joints, or the task axes (x, y, z[, rx, ry, rz]) of a task-space law; ``sample``: its
+    value, rate and acceleration; ``effort``: a force law's desired wrench (else empty);
+    ``frame``: '' for joints, 'world' for task axes."""
+
+    names: tuple[str, ...]
+    sample: ReferenceSample
+    effort: np.ndarray
+    frame: str = ''
 
 
 def non_finite_fields(measurement: Measurement) -> list[str]:
@@ -123,6 +136,12 @@ class Controller(ABC):
     def reference(self, time: float) -> ReferenceSample:
         """The built-in reference signal at ``time``."""
         return self._signal.sample(time)
+
+    def desired(self, time: float, reference: ReferenceSample) -> Desired:
+        """The target this law follows at ``time`` (``~/desired``, after the tick's step):
+        the joint reference it was given; a task-space law overrides it with its tool
+        target (the joint reference is not what it uses)."""
+        return Desired(self.robot.joint_names, reference, _NO_EFFORT)
 
     def reset(self) -> None:
         """Clear integrators, filters and estimates (``reset_state``); nothing was output."""

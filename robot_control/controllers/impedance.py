@@ -37,13 +37,14 @@ import scipy.linalg.lapack
 
 from robot_control.analysis import multivariable as theory
 from robot_control.analysis.sampled import sampled_pid_loop
+from robot_control.controllers.base import Desired
 from robot_control.controllers.multivariable import MODEL_PARAMETERS, ModelBasedController
 from robot_control.errors import ConfigError, GainError
 from robot_control.force_sensing import WrenchFilter
 from robot_control.params import ParamSpec, table
 from robot_control.references import REFERENCE_PARAMETERS
 from robot_control.signals import Measurement, ReferenceSample
-from robot_control.task_space import TASK_PARAMETERS, TaskTarget, quaternion_matrix
+from robot_control.task_space import TASK_AXES, TASK_PARAMETERS, TaskTarget, quaternion_matrix
 
 MODES = ('impedance', 'admittance', 'hybrid_impedance', 'hybrid_force_position')
 AXES = ('x', 'y', 'z', 'rx', 'ry', 'rz')
@@ -322,6 +323,13 @@ class ImpedanceController(ModelBasedController):
             'saturated': saturated.astype(float)})
         self.last_state = state
         return voltage
+
+    def desired(self, time: float, reference: ReferenceSample) -> Desired:
+        """The tool target the law follows (TaskTarget.desired: X_d, X_d', X_d'', world
+        axes) and, as its effort, F_d (the wrench to exert on force axes, compliance frame;
+        zero on motion axes) -- not the joint reference, which no mode uses."""
+        return Desired(TASK_AXES[:self.rows], ReferenceSample(*self.task.desired(time)),
+                       self.desired_wrench.copy(), 'world')
 
     def held_state(self) -> dict[str, np.ndarray]:
         """The admittance offset, as held."""

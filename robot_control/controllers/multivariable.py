@@ -17,13 +17,13 @@ from typing import Any, Mapping
 import numpy as np
 
 from robot_control.analysis import multivariable as theory
-from robot_control.controllers.base import Controller
+from robot_control.controllers.base import Controller, Desired
 from robot_control.dynamics import RigidBodyDynamics
 from robot_control.errors import ConfigError, GainError
 from robot_control.params import ParamSpec, table
 from robot_control.references import REFERENCE_PARAMETERS, ReferenceSignal
 from robot_control.signals import Measurement, ReferenceSample
-from robot_control.task_space import TASK_PARAMETERS, TaskTarget
+from robot_control.task_space import TASK_AXES, TASK_PARAMETERS, TaskTarget
 
 MODEL_PARAMETERS = (
     ParamSpec('model.payload_error', 0.0, 'kg', "mass the model adds at the tool beyond the "
@@ -226,6 +226,13 @@ class InverseDynamics(ModelBasedController):
         self.last_state = {**state, 'a_q': a_q, 'voltage': voltage,
                            'saturated': saturated.astype(float)}
         return voltage
+
+    def desired(self, time: float, reference: ReferenceSample) -> Desired:
+        """In task space the tool target (TaskTarget.desired), else the joint reference."""
+        if self.task is None:
+            return super().desired(time, reference)
+        return Desired(TASK_AXES[:self.task.rows], ReferenceSample(*self.task.desired(time)),
+                       np.zeros(0), 'world')
 
     def reset_state(self) -> None:
         """The task target starts again from the pose at the first tick."""

@@ -431,10 +431,14 @@ class ControllerNode(Node):
             None, stamp, (command,),
             lambda: msgs.voltages(time, robot.motor_joint_names, command, self.source))
         self.voltage_pub.publish(self.last_answer)
+        desired = controller.desired(time, reference)  # the target the law follows
+        target = desired.sample
         self.desired_pub.publish(encoders['desired'].encode(
-            (len(reference.position), len(reference.velocity), len(reference.acceleration)),
-            stamp, (reference.position, reference.velocity, reference.acceleration),
-            lambda: msgs.desired_point(time, robot.joint_names, reference)))
+            (desired.names, len(target.position), len(target.velocity),
+             len(target.acceleration), len(desired.effort)),
+            stamp, (target.position, target.velocity, target.acceleration, desired.effort),
+            lambda: msgs.desired_point(time, desired.names, target, desired.effort,
+                                       desired.frame)))
         self.state_pub.publish(encoders['state'].encode(
             tuple((key, len(value)) for key, value in state.items()), stamp,
             tuple(state.values()), lambda: msgs.controller_state(time, state,
