@@ -25,33 +25,62 @@ from robot_control.runner import RunLog
 from robot_control.scenario import Scenario
 
 
+TRACKING_ERROR = 'tracking error q - q_d [mrad]'
+TASK_ERROR = 'tool position error x - x_d [mm]'
+FORCE_ERROR = 'force error F_d - F_e [N]'
+WRENCH_AXES = ('x', 'y', 'z', 'rx', 'ry', 'rz')
+ERROR_FIELDS = {'position_error': (TASK_ERROR, 1e3), 'force_error': (FORCE_ERROR, 1.0)}
+
+
 def plot_run(log: RunLog, path: str | Path, title: str = '') -> Path:
-    """Write a PNG of ``log`` to ``path`` and return the path."""
+    """Write a PNG of ``log`` to ``path`` and return the path: the joints (with their
+    reference, where the law follows one), the tracking error on its own panel -- q - q_d in
+    mrad, or a task-space law's x - x_d in mm: on the angles' axis it hides under the lines
+    -- a force law's F_d - F_e in N, the voltages, currents, wrench and estimates."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
     data = log.arrays()
     t = data['time']
-    rows = 3 + ('wrench' in data) + ('estimate' in data)
+    task = 'task_error' in data
+    rows = 4 + ('force_error' in data) + ('wrench' in data) + ('estimate' in data)
     figure, axes = plt.subplots(rows, 1, figsize=(8, 2.4 * rows), sharex=True)
     positions = {name: data['position'][:, i] for i, name in enumerate(log.names)}
     for j, name in enumerate(log.joint_names):
         line, = axes[0].plot(t, positions[name], label=f'{name}')
-        axes[0].plot(t, data['desired'][:, j], '--', color=line.get_color(),
-                     label=f'{name} desired')
+        if not task:  # (a task-space law follows its tool target, not a joint reference)
+            axes[0].plot(t, data['desired'][:, j], '--', color=line.get_color(),
+                         label=f'{name} desired')
+            axes[1].plot(t, 1e3 * (positions[name] - data['desired'][:, j]),
+                         color=line.get_color(), label=name)
     axes[0].set_ylabel('angle [rad]')
     axes[0].legend(fontsize='small')
+    if task:
+        for k, axis in enumerate('xyz'):
+            axes[1].plot(t, 1e3 * data['task_error'][:, k], label=axis)
+    axes[1].axhline(0.0, color='0.6', linewidth=0.6)
+    axes[1].set_ylabel(TASK_ERROR if task else TRACKING_ERROR)
+    axes[1].legend(fontsize='small')
+    row = 2
+    if 'force_error' in data:
+        for k in range(data['force_error'].shape[1]):
+            axes[row].plot(t, data['force_error'][:, k], label=WRENCH_AXES[k])
+        axes[row].axhline(0.0, color='0.6', linewidth=0.6)
+        axes[row].set_ylabel(FORCE_ERROR)
+        axes[row].legend(fontsize='small')
+        row += 1
     for j in range(data['command'].shape[1]):
-        axes[1].plot(t, data['command'][:, j], label=f'motor {j + 1}')
-        axes[2].plot(t, data['current'][:, j], label=f'motor {j + 1}')
-    axes[1].set_ylabel('voltage [V]')
-    axes[2].set_ylabel('current [A]')
+        axes[row].plot(t, data['command'][:, j], label=f'motor {j + 1}')
+        axes[row + 1].plot(t, data['current'][:, j], label=f'motor {j + 1}')
+    axes[row].set_ylabel('voltage [V]')
+    axes[row + 1].set_ylabel('current [A]')
+    row += 2
     if 'wrench' in data:
         for k, axis in enumerate('xyz'):
-            axes[3].plot(t, data['wrench'][:, k], label=f'F_{axis}')
-        axes[3].set_ylabel('F/T force [N]')
-        axes[3].legend(fontsize='small')
+            axes[row].plot(t, data['wrench'][:, k], label=f'F_{axis}')
+        axes[row].set_ylabel('F/T force [N]')
+        axes[row].legend(fontsize='small')
     if 'estimate' in data:  # theta_hat (solid) next to the plant's true values (dashed)
         axis = axes[-1]
         truth = log.estimate_truth if log.estimate_truth is not None else np.zeros(0)
@@ -689,9 +718,32 @@ def check_scenario_matches(series: BagSeries, scenario: Scenario) -> None:
                           'run')
 
 
+def joint_errors(series: BagSeries, joints: Sequence[str]
+                 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """joint -> (stamps, q - q_d [rad]) at the stamps both the joint states and the joint's
+    ``*/desired`` have (joints without a joint-space reference are left out)."""
+    out = {}
+    positions = series.positions
+    for name in joints:
+        reference = _reference(series, name)
+        if positions is None or reference is None or name not in positions.names:
+            continue
+        stamps, at_q, at_d = np.intersect1d(positions.time, reference.time,
+                                            return_indices=True)
+        out[name] = (stamps, positions.column(name)[at_q] - reference.column(name)[at_d])
+    return out
+
+
 def _draw(result: BagPlot, joint: str | None, plt: Any) -> None:
     series = result.series
     panels: list[tuple[str, Any]] = [('joints', None)] if series.positions is not None else []
+    errors = joint_errors(series, result.joints)
+    if errors:
+        panels.append(('joint error', errors))
+    for state in series.states.values():  # a task law's x - x_d, a force law's F_d - F_e
+        fields = _state_fields(state, joint, ())
+        panels += [('error', (state, name, fields[name])) for name in ERROR_FIELDS
+                   if name in fields]
     if series.command is not None:
         panels.append(('command', None))
     if series.wrench is not None:
@@ -707,7 +759,8 @@ def _draw(result: BagPlot, joint: str | None, plt: Any) -> None:
                 f'{state.names[k]}={values[0, k]:.6g}' for c in constant.values() for k in c))
         flags = {f: c for f, c in fields.items() if f not in constant
                  and np.all(np.isin(values[:, c], (0.0, 1.0)))}
-        numeric = [f for f in fields if f not in flags and f not in constant]
+        numeric = [f for f in fields if f not in flags and f not in constant
+                   and f not in ERROR_FIELDS]  # (those have their panel: above)
         for name in numeric[:MAX_STATE_PANELS]:
             panels.append(('state', (state, name, fields[name])))
         if len(numeric) > MAX_STATE_PANELS:
@@ -725,6 +778,22 @@ def _draw(result: BagPlot, joint: str | None, plt: Any) -> None:
     for axis, (kind, data) in zip(axes, panels):
         if kind == 'joints':
             _draw_joints(axis, result)
+        elif kind == 'joint error':
+            for name, (stamps, error) in data.items():
+                axis.plot(stamps, 1e3 * error, label=name)
+            axis.axhline(0.0, color='0.6', linewidth=0.6)
+            axis.set_ylabel(TRACKING_ERROR)
+            axis.legend(fontsize='small', loc='best')
+        elif kind == 'error':
+            state, name, columns = data
+            label, scale = ERROR_FIELDS[name]
+            for k in columns:
+                axis.plot(state.time, scale * state.values[:, k],
+                          label=WRENCH_AXES[columns.index(k)] if len(columns) <= 6
+                          else state.names[k])
+            axis.axhline(0.0, color='0.6', linewidth=0.6)
+            axis.set_ylabel(label)
+            axis.legend(fontsize='small', loc='best')
         elif kind == 'command':
             command = series.command
             assert command is not None

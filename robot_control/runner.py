@@ -40,6 +40,10 @@ class RunLog:
     estimate: list[np.ndarray] = field(default_factory=list)
     estimate_names: tuple[str, ...] = ()
     estimate_truth: np.ndarray | None = None
+    # a task-space law's tool position error x - x_d [m] and a force law's F_d - F_e per row
+    # (its ~/state position_error, force_error): what the plot's error panels draw
+    task_error: list[np.ndarray] = field(default_factory=list)
+    force_error: list[np.ndarray] = field(default_factory=list)
     rejected_commands: int = 0
     ticks: int = 0  # ticks run (every one, also those the log leaves out)
     measurement_faults: int = 0  # ticks the controller got a non-finite measurement
@@ -56,6 +60,9 @@ class RunLog:
             out['wrench'] = np.asarray(self.wrench)
         if self.estimate:
             out['estimate'] = np.asarray(self.estimate)
+        for name in ('task_error', 'force_error'):
+            if getattr(self, name):
+                out[name] = np.asarray(getattr(self, name))
         return out
 
 
@@ -274,6 +281,11 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                     log.wrench.append(measurement.wrench)
                 if estimating:
                     log.estimate.append(np.array(getattr(controller, 'theta_hat')))
+                state = controller.last_state
+                if 'position_error' in state:
+                    log.task_error.append(np.array(state['position_error'], dtype=float))
+                if 'force_error' in state:
+                    log.force_error.append(np.array(state['force_error'], dtype=float))
             plant.step()
             log.ticks += 1
             if plant.fault:  # latched: the plant takes no more steps, the run ends here

@@ -336,3 +336,65 @@ def test_impedance_desired_of_a_task_law_into_a_joint_law_is_refused(tmp_path):
     with pytest.raises(BagError, match='a task-space target .x, y, z.; '
                        'inverse_dynamics_controller here follows joints'):
         replay(bag, joint)
+
+
+# -- the plot of a tracking run: the error on its own panel -------------------------------------
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The figures robot_control.plotting writes, kept open for the test to read."""
+    from robot_control import plotting
+    kept = []
+    write = plotting.write_figure
+
+    def keep(figure, path):
+        kept.append({axis.get_ylabel(): axis for axis in figure.axes})
+        return write(figure, path)
+    monkeypatch.setattr(plotting, 'write_figure', keep)
+    return kept
+
+
+def lines_of(axis):
+    return {line.get_label(): np.asarray(line.get_ydata()) for line in axis.get_lines()
+            if not line.get_label().startswith('_')}
+
+
+def test_plot_tracking_error_of_a_joint_run_in_mrad(tmp_path, figures):
+    from robot_control.plotting import TRACKING_ERROR, plot_bag, plot_run
+    bag = tmp_path / 'robust.mcap'
+    log = run(load_scenario(CONFIG / 'two_link_payload_robust.yaml'), 0.5, record=bag)
+    plot_run(log, tmp_path / 'run.png')
+    error = 1e3 * (np.asarray(log.position) - np.asarray(log.desired))  # mrad
+    assert np.abs(error).max() < 30.0  # (against 1 rad moves: invisible on the angles' axis)
+    drawn = lines_of(figures[-1][TRACKING_ERROR])
+    assert set(drawn) == {'joint1', 'joint2'}
+    assert np.allclose(drawn['joint1'], error[:, 0]) and np.allclose(drawn['joint2'],
+                                                                     error[:, 1])
+    plot_bag(bag, tmp_path / 'bag.png')  # the same panel from the bag, by stamp
+    drawn = lines_of(figures[-1][TRACKING_ERROR])
+    assert np.allclose(drawn['joint1'], error[:, 0], atol=1e-9)
+    assert np.allclose(drawn['joint2'], error[:, 1], atol=1e-9)
+
+
+def test_plot_tracking_error_of_a_task_space_run_in_mm_and_force_error_in_n(tmp_path,
+                                                                             figures):
+    from robot_control.plotting import FORCE_ERROR, TASK_ERROR, plot_bag, plot_run
+    log = run(load_scenario(CONFIG / 'two_link_task_circle.yaml'), 0.5)
+    plot_run(log, tmp_path / 'task.png')
+    axes = figures[-1]
+    drawn = lines_of(axes[TASK_ERROR])
+    assert np.allclose(drawn['x'], 1e3 * np.asarray(log.task_error)[:, 0])
+    assert np.allclose(drawn['z'], 1e3 * np.asarray(log.task_error)[:, 2])
+    assert not any('desired' in name for name in lines_of(axes['angle [rad]']))
+    assert FORCE_ERROR not in axes
+    bag = tmp_path / 'table.mcap'
+    log = run(load_scenario(CONFIG / 'two_link_table_hybrid.yaml'), 0.5, record=bag)
+    plot_run(log, tmp_path / 'table.png')
+    drawn = lines_of(figures[-1][FORCE_ERROR])
+    assert np.allclose(drawn['z'], np.asarray(log.force_error)[:, 2])
+    assert np.ptp(drawn['z']) > 1.0  # (the approach, then the force regulated)
+    plot_bag(bag, tmp_path / 'table_bag.png')
+    axes = figures[-1]
+    assert np.allclose(lines_of(axes[FORCE_ERROR])['z'], np.asarray(log.force_error)[:, 2])
+    assert np.allclose(lines_of(axes[TASK_ERROR])['x'], 1e3 * np.asarray(log.task_error)[:, 0])
+    assert 'position_error' not in axes and 'force_error' not in axes  # (not twice)
