@@ -181,6 +181,13 @@ def test_run_disk_too_small_for_the_bag_is_refused_before_the_run(tmp_path, caps
     from collections import namedtuple
     usage = namedtuple('usage', 'total used free')
     monkeypatch.setattr(shutil, 'disk_usage', lambda path: usage(200e9, 100e9, 100e9))
+    import robot_control.runner
+    probe = robot_control.runner.run
+
+    def run_no_longer_than_a_probe(scenario, duration, *args, **kwargs):
+        assert duration <= 10.0, f'a run of {duration:g} s started'  # (not the 1e7 s one)
+        return probe(scenario, duration, *args, **kwargs)
+    monkeypatch.setattr(robot_control.runner, 'run', run_no_longer_than_a_probe)
     bag = tmp_path / 'out.mcap'
     line = cli_error(capsys, ['run', str(PID_STEP), '--duration', '1e7', '--record', str(bag)])
     # 1e10 ticks of about 200 B each (measured on this scenario's bag: 211 B)
