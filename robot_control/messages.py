@@ -136,7 +136,8 @@ def wrench_stamped(time: float, frame: str, wrench: np.ndarray) -> dict[str, Any
 
 
 def desired_point(time: float, joint_names: Sequence[str], reference: ReferenceSample,
-                  effort: Sequence[float] = (), frame: str = '') -> dict[str, Any]:
+                  effort: Sequence[float] | np.ndarray = (), frame: str = ''
+                  ) -> dict[str, Any]:
     """trajectory_msgs/JointTrajectory holding the one target sample a law used at ``time``:
     the joint reference, or a task-space law's tool target (``joint_names`` the task axes
     x, y, z[, rx, ry, rz], ``frame`` 'world', ``effort`` a force law's desired wrench)."""

@@ -120,11 +120,13 @@ class BagRecorder:
             (msgs.TOPIC_MOTOR_VOLTAGE, msgs.JOINT_STATE,
              msgs.voltages(time, motor_names, command, self.source))]
 
-    def tick(self, measurement: Measurement, reference: Desired, command: np.ndarray,
-             state: Mapping[str, np.ndarray]) -> None:
+    def tick(self, measurement: Measurement, reference: Desired | ReferenceSample,
+             command: np.ndarray, state: Mapping[str, np.ndarray]) -> None:
         """Record one tick (the first one fixes every topic's message shape); ``reference``:
-        the law's target at this tick (Controller.desired)."""
+        the law's target at this tick (Controller.desired), or a joint reference sample."""
         m = measurement
+        if isinstance(reference, ReferenceSample):
+            reference = Desired(self.joint_names, reference, _NO_EFFORT)
         sample = reference.sample
         parts: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort,
                                   sample.position, sample.velocity, sample.acceleration,
@@ -186,6 +188,7 @@ class BagRecorder:
 
 
 _FLOAT64 = np.dtype(float)
+_NO_EFFORT = np.zeros(0)
 
 
 def _all_float64(state: Any, command: Any) -> bool:

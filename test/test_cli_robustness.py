@@ -288,7 +288,7 @@ def test_ctrl_c_during_a_recorded_run(tmp_path):
     from robot_control.bag import read_bag
     bag = tmp_path / 'long.mcap'
     process = subprocess.Popen([sys.executable, '-m', 'robot_control.cli', 'run', str(PID),
-                                '--duration', '100000', '--record', str(bag)], cwd=REPO,
+                                '--duration', '10000', '--record', str(bag)], cwd=REPO,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
@@ -298,7 +298,9 @@ def test_ctrl_c_during_a_recorded_run(tmp_path):
     finally:
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=60)
-    assert process.returncode == 130 and out == ''
+    # (a 2 GB bag: its size estimated and announced before the run, docs/trust.md)
+    assert process.returncode == 130 and out.startswith('bag: about ') and \
+        out.count('\n') == 1 and ' GB estimated (10000000 ticks x ' in out, out
     contents = read_bag(bag)
     ticks = len(contents.topic('/joint_states'))
     assert contents.summary and ticks > 250
