@@ -168,8 +168,8 @@ def _check_bag_size(args: argparse.Namespace, scenario: Scenario, period: float)
         return
     with tempfile.TemporaryDirectory(prefix='robot-control-probe-') as folder:
         probe = Path(folder) / 'probe.mcap'
-        run(scenario, PROBE_TICKS * period, record=probe)
-        per_tick = probe.stat().st_size / PROBE_TICKS
+        probed = run(scenario, PROBE_TICKS * period, record=probe)
+        per_tick = probe.stat().st_size / max(probed.ticks, 1)  # (a fault may end it early)
     estimate = per_tick * ticks
     target = Path(os.path.realpath(args.record)).parent
     while not target.exists():

@@ -405,3 +405,35 @@ def test_plot_tracking_error_of_a_task_space_run_in_mm_and_force_error_in_n(tmp_
     assert np.allclose(lines_of(axes[FORCE_ERROR])['z'], np.asarray(log.force_error)[:, 2])
     assert np.allclose(lines_of(axes[TASK_ERROR])['x'], 1e3 * np.asarray(log.task_error)[:, 0])
     assert 'position_error' not in axes and 'force_error' not in axes  # (not twice)
+
+
+@pytest.mark.ros
+def test_impedance_desired_on_the_graph_is_the_task_target(ros_graph):
+    """The node publishes what the runner records (Controller.desired): the tool target,
+    equal to the desired_position of ~/state at every stamp."""
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+
+    from test_ros_graph import KEEP_ALL
+
+    from ros_harness import Collector, params, stamp_of
+    desired = Collector(ros_graph, JointTrajectory, '/impedance_controller/desired', KEEP_ALL)
+    states = Collector(ros_graph, JointState, '/impedance_controller/state', KEEP_ALL)
+    ros_graph.start('sim_bridge.node', *params('two_link_wall_impedance.yaml'))
+    ros_graph.start('robot_control.nodes.impedance_controller',
+                    *params('two_link_wall_impedance.yaml'))
+    ros_graph.spin_until(lambda: states.messages and stamp_of(states.messages[-1]) > 0.1, 60,
+                         '0.1 s of sim time')
+    targets = {stamp_of(m): m for m in desired.messages}
+    checked = 0
+    for state in states.messages:
+        values = dict(zip(state.name, state.position))
+        message = targets.get(stamp_of(state))
+        if message is None:
+            continue
+        assert list(message.joint_names) == ['x', 'y', 'z']
+        assert message.header.frame_id == 'world'
+        assert list(message.points[0].positions) == [values[f'desired_position.{i}']
+                                                     for i in range(3)]
+        checked += 1
+    assert checked >= 50
