@@ -191,7 +191,8 @@ class ControllerNode(Node):
                   'measurement_faults': str(controller.measurement_faults if controller
                                             else 0),
                   'fault': controller.fault if controller else ''}
-        warning = getattr(controller, 'tare_refused', '') if controller else ''
+        warning = (getattr(controller, 'tare_refused', '')
+                   or getattr(controller, 'singularity_warning', '')) if controller else ''
         if not warning and controller is not None and self.reach is not None:
             warning = self.reach.warning
         fields |= {'frozen_ticks': str(controller.frozen_ticks if controller else 0),
