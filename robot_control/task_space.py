@@ -241,7 +241,9 @@ class TaskTarget:
         if self.start is None:
             unknown = np.full(self.rows, np.nan)
             return unknown, unknown.copy(), unknown.copy()
-        x_d, xd_d, xdd_d, R_d, w_d, wd_d = self.sample(time)
+        sampled = self.__dict__.get('_sampled')
+        x_d, xd_d, xdd_d, R_d, w_d, wd_d = sampled[1] if sampled is not None and \
+            sampled[0] == time else self.sample(time)
         if self.rows == 3:
             return x_d, xd_d, xdd_d
         return (np.concatenate([x_d, self.dynamics.rotation_log(R_d)]),
@@ -274,7 +276,8 @@ class TaskTarget:
         x, R, J, bias = self.dynamics.frame_kinematics(q, qd)
         if self.start is None:
             self.start, self.posture, self.origin = (x, R), q.copy(), time
-        x_d, xd_d, xdd_d, R_d, w_d, wd_d = self.sample(time)
+        x_d, xd_d, xdd_d, R_d, w_d, wd_d = target = self.sample(time)
+        self._sampled = (time, target)  # (what ``desired`` reports for this tick)
         twist = J @ qd
         return TaskErrors(x, R, J, bias, twist, x - x_d, twist[:3] - xd_d, xdd_d,
                           self.dynamics.rotation_log(R @ R_d.T), twist[3:] - w_d, wd_d, x_d)
