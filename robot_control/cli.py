@@ -35,6 +35,8 @@ PLAN_TRACKING_TOLERANCE = 0.05  # rad: `plan --run` off the path by more: it did
 LOG_ROWS = 20_000  # what the plot and the summary keep of a long run (memory stays flat)
 DESIGN_ZETA = 0.7  # analyze --omega-n without --zeta
 LONGEST_RUN = 2**31 - 1  # s: the last sim time a ROS stamp holds (builtin_interfaces/Time.sec)
+PROBE_TICKS = 1000  # a recorded run this long measures the bytes a tick of the bag takes
+LARGE_BAG = 1 << 30  # bytes: a bag estimated larger is announced before the run
 
 
 def _writable(path: Path, what: str, inputs: Mapping[Path, str] | None = None,
@@ -94,7 +96,36 @@ def _scenario(path: str) -> Scenario:
     if issubclass(law, ModelBasedController) and flexible:
         raise ConfigError(f'{path}: {name}: robot {robot.name!r} is not rigid (eq 55 needs '
                           'q = the link joints)')
+    _check_sections(path, scenario, robot.n_joints)
     return scenario
+
+
+def _check_sections(path: str, scenario: Scenario, n_joints: int) -> None:
+    """The recorder and planner sections checked against their nodes' ParamSpecs (what
+    ``ros2 run`` with this file would refuse), whichever command reads the file."""
+    from robot_control.bag import RECORDER_PARAMETERS
+    from robot_control.planning.request import resolve
+    from robot_control.scenario import PLANNER_SECTION, RECORDER_SECTION
+    try:
+        if RECORDER_SECTION in scenario.extra:
+            RECORDER_PARAMETERS.resolve(dict(scenario.extra[RECORDER_SECTION]),
+                                        where=RECORDER_SECTION)
+        if PLANNER_SECTION in scenario.extra:
+            resolve(scenario.extra[PLANNER_SECTION], n_joints)
+    except RobotControlError as error:
+        raise ConfigError(f'{path}: {error}') from None
+
+
+def recorder_output(scenario: Scenario) -> str | None:
+    """Where the scenario's recorder section says to write the bag (its ``output``, the
+    recorder node's default when the section leaves it out); None without a section."""
+    from robot_control.bag import RECORDER_PARAMETERS
+    from robot_control.scenario import RECORDER_SECTION
+    if RECORDER_SECTION not in scenario.extra:
+        return None
+    values = RECORDER_PARAMETERS.resolve(dict(scenario.extra[RECORDER_SECTION]),
+                                         where=RECORDER_SECTION)
+    return str(values['output'])
 
 
 def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
@@ -115,6 +146,43 @@ def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
         _plot_output(Path(args.plot), '--plot', config)
     if args.record and args.plot and same_file(args.record, args.plot):
         raise ConfigError(f'--record and --plot are the same file ({args.record})')
+
+
+def _size(count: float) -> str:
+    """Bytes for a person: '1.6 TB', '300 kB' (powers of 1000, as df -H)."""
+    for unit, scale in (('TB', 1e12), ('GB', 1e9), ('MB', 1e6), ('kB', 1e3)):
+        if count >= scale:
+            return f'{count / scale:.3g} {unit}'
+    return f'{count:.0f} B'
+
+
+def _check_bag_size(args: argparse.Namespace, scenario: Scenario, period: float) -> None:
+    """Refuse, before the run, a recording the free disk cannot hold; announce a large one.
+    The bytes a tick takes are measured, not guessed: the scenario recorded for PROBE_TICKS
+    ticks by the same writer (to a temporary directory), its size over its ticks (the bag's
+    fixed part included: an estimate on the high side) times the run's ticks. Runs of fewer
+    than 4 x PROBE_TICKS ticks are not probed (a few MB at most)."""
+    import shutil
+    from robot_control.runner import run
+    ticks = int(round(args.duration / period))
+    if ticks <= 4 * PROBE_TICKS:
+        return
+    with tempfile.TemporaryDirectory(prefix='robot-control-probe-') as folder:
+        probe = Path(folder) / 'probe.mcap'
+        probed = run(scenario, PROBE_TICKS * period, record=probe)
+        per_tick = probe.stat().st_size / max(probed.ticks, 1)  # (a fault may end it early)
+    estimate = per_tick * ticks
+    target = Path(os.path.realpath(args.record)).parent
+    while not target.exists():
+        target = target.parent
+    free = shutil.disk_usage(target).free
+    how = (f'{ticks} ticks x {per_tick:.0f} B a tick, measured on a {PROBE_TICKS}-tick '
+           'recording')
+    if estimate > free:
+        raise ConfigError(f'--record {args.record}: the bag would take about '
+                          f'{_size(estimate)} ({how}); {target} has {_size(free)} free')
+    if estimate > LARGE_BAG:
+        print(f'bag: about {_size(estimate)} estimated ({how}; {_size(free)} free)')
 
 
 def _file_identity(path: str) -> tuple[int, int, int] | None:
@@ -139,10 +207,16 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(f'{args.config}: sim_bridge mode={sim["mode"]!r}: the embedded runner '
                           'runs lockstep only (realtime pacing needs the ROS graph: ros2 launch '
                           'robot_control sim.launch.py mode:=realtime)')
+    if not args.record:  # the file's recorder section records as the graph's recorder does
+        args.record = recorder_output(scenario)
     _check_run_outputs(args, sim['control_period'])
+    if args.record:
+        _check_bag_size(args, scenario, sim['control_period'])
     before = _file_identity(args.record) if args.record else None
     try:
-        log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS)
+        log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS,
+                  warn=lambda line: print(f'robot-control: warning: {line}', file=sys.stderr,
+                                          flush=True))
     except KeyboardInterrupt:  # (the runner has closed the bag: complete up to here)
         bag = ''
         if args.record and _file_identity(args.record) not in (None, before):
@@ -210,8 +284,11 @@ def _plot(args: argparse.Namespace) -> int:
     if args.scenario:
         inputs[Path(args.scenario)] = 'the parameter file'
     _plot_output(output, '--output', {bag: 'the bag', **inputs})
-    for line in plot_bag(bag, output, scenario, args.joint).lines():
+    result = plot_bag(bag, output, scenario, args.joint)
+    for line in result.lines():
         print(line)
+    for line in result.warnings:  # (after the summary: the last word the user sees)
+        print(f'robot-control: warning: {line}', file=sys.stderr)
     return 0
 
 
@@ -379,8 +456,10 @@ def parser() -> argparse.ArgumentParser:
     run_p = sub.add_parser('run', help='run a scenario (plant + controller) in lockstep')
     run_p.add_argument('config', help='ROS 2 parameter file (config/*.yaml)')
     run_p.add_argument('--duration', type=float, default=2.0, help='sim seconds (default 2)')
-    run_p.add_argument('--record', help='write an MCAP bag here (as OUT.partial-PID until it '
-                       'is complete: a crash leaves that file, bag recover completes it)')
+    run_p.add_argument('--record', help="write an MCAP bag here (default: the file's "
+                       'recorder.output, where it has a recorder section; as OUT.partial-PID '
+                       'until it is complete: a crash leaves that file, bag recover completes '
+                       'it)')
     run_p.add_argument('--plot', help='write a PNG plot here')
     run_p.set_defaults(func=_run)
     robots_p = sub.add_parser('robots', help='list the robots')

@@ -17,6 +17,7 @@ import numpy as np
 from robot_control import messages as msgs
 from robot_control.bag_blocks import TickBagProcess, start_writer_process
 from robot_control.controllers import Controller
+from robot_control.controllers.base import Desired
 from robot_control.errors import CommandError
 from robot_control.scenario import Scenario
 from robot_control.scenario import controller_class as law_class
@@ -40,11 +41,16 @@ class RunLog:
     estimate: list[np.ndarray] = field(default_factory=list)
     estimate_names: tuple[str, ...] = ()
     estimate_truth: np.ndarray | None = None
+    # a task-space law's tool position error x - x_d [m] and a force law's F_d - F_e per row
+    # (its ~/state position_error, force_error): what the plot's error panels draw
+    task_error: list[np.ndarray] = field(default_factory=list)
+    force_error: list[np.ndarray] = field(default_factory=list)
     rejected_commands: int = 0
     ticks: int = 0  # ticks run (every one, also those the log leaves out)
     measurement_faults: int = 0  # ticks the controller got a non-finite measurement
     fault: str = ''  # why the run stopped early (the simulation diverged), '' otherwise
     recording_error: str = ''  # why the recording failed (then no bag is left)
+    warnings: list[str] = field(default_factory=list)  # said during the run (robot_control.reach)
     final_state: dict[str, np.ndarray] = field(default_factory=dict)  # the last ~/state
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -55,6 +61,9 @@ class RunLog:
             out['wrench'] = np.asarray(self.wrench)
         if self.estimate:
             out['estimate'] = np.asarray(self.estimate)
+        for name in ('task_error', 'force_error'):
+            if getattr(self, name):
+                out[name] = np.asarray(getattr(self, name))
         return out
 
 
@@ -88,11 +97,11 @@ class BagRecorder:
         # (no file under ``path`` until the bag is complete: the writer process writes it as
         # NAME.partial-PID and renames it at the end; a failed recording leaves neither)
 
-    def _messages(self, measurement: Measurement, reference: Any, command: np.ndarray,
+    def _messages(self, measurement: Measurement, reference: Desired, command: np.ndarray,
                   state: Mapping[str, np.ndarray]) -> list[tuple[str, str, dict[str, Any]]]:
         """One tick as the ROS graph carries it, every message stamped t_k: wrench, applied
-        volts, measurement (sim_bridge's order), then the controller's reference sample,
-        state and command."""
+        volts, measurement (sim_bridge's order), then the controller's target (``desired``:
+        Controller.desired), state and command."""
         time, motor_names = measurement.time, self.motor_names
         out = []
         if self.wrench_frame is not None:
@@ -105,19 +114,24 @@ class BagRecorder:
             (msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE,
              msgs.joint_state(measurement, msgs.SIM_BRIDGE)),
             (self.desired, msgs.JOINT_TRAJECTORY,
-             msgs.desired_point(time, self.joint_names, reference)),
+             msgs.desired_point(time, reference.names, reference.sample, reference.effort,
+                                reference.frame)),
             (self.state, msgs.JOINT_STATE, msgs.controller_state(time, state,
                                                                  self.state_names)),
             (msgs.TOPIC_MOTOR_VOLTAGE, msgs.JOINT_STATE,
              msgs.voltages(time, motor_names, command, self.source))]
 
-    def tick(self, measurement: Measurement, reference: Any, command: np.ndarray,
-             state: Mapping[str, np.ndarray]) -> None:
-        """Record one tick (the first one fixes every topic's message shape)."""
+    def tick(self, measurement: Measurement, reference: Desired | ReferenceSample,
+             command: np.ndarray, state: Mapping[str, np.ndarray]) -> None:
+        """Record one tick (the first one fixes every topic's message shape); ``reference``:
+        the law's target at this tick (Controller.desired), or a joint reference sample."""
         m = measurement
+        if isinstance(reference, ReferenceSample):
+            reference = Desired(self.joint_names, reference, _NO_EFFORT)
+        sample = reference.sample
         parts: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort,
-                                  reference.position, reference.velocity,
-                                  reference.acceleration, *state.values(), command)
+                                  sample.position, sample.velocity, sample.acceleration,
+                                  reference.effort, *state.values(), command)
         if self.wrench_frame is not None:
             parts = (m.wrench, *parts)
         if self.bag is None:
@@ -175,6 +189,7 @@ class BagRecorder:
 
 
 _FLOAT64 = np.dtype(float)
+_NO_EFFORT = np.zeros(0)
 
 
 def _all_float64(state: Any, command: Any) -> bool:
@@ -200,7 +215,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
         edit: Callable | None = None,
         on_tick: Callable[[Any, Controller, int], None] | None = None,
         max_log_rows: int | None = None, trajectory: Any = None,
-        controller_class: type[Controller] | None = None) -> RunLog:
+        controller_class: type[Controller] | None = None,
+        warn: Callable[[str], None] | None = None) -> RunLog:
     """Run ``duration`` seconds of sim time; ``on_tick(plant, controller, k)`` may intervene
     (a state it writes into the plant's MjData by hand: ``plant.reset_sensors()`` after it, so
     that the next measurement is checked -- the plant vouches only for states MuJoCo stepped).
@@ -212,7 +228,10 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     a long run (the bag, when recorded, keeps every tick).
 
     ``controller_class``: a subclass of the registered class of the scenario's controller (a
-    user's own law) to run instead of it (``build``)."""
+    user's own law) to run instead of it (``build``).
+
+    A target the law does not reach (``robot_control.reach``: the error stays large and stops
+    shrinking) is said once in ``log.warnings`` and, as it happens, to ``warn``."""
     if record:
         start_writer_process()  # (its start overlaps building the plant)
     plant, controller = build(scenario, edit, controller_class)
@@ -225,6 +244,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     if estimating:
         log.estimate_names = tuple(getattr(controller, 'estimated_names'))
         log.estimate_truth = getattr(controller, 'true_values')()
+    from robot_control.reach import monitor_for
+    monitor = monitor_for(controller)
     recorder = BagRecorder(record, scenario.controller_name, dt, robot.joint_names,
                            robot.motor_joint_names,
                            robot.ft_frame if robot.has_ft_sensor else None,
@@ -242,13 +263,20 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
             reference = controller.reference(measurement.time) if trajectory is None \
                 else ReferenceSample.of(trajectory, measurement.time)
             command = controller.step(measurement, reference, dt)
+            if monitor is not None:
+                stalled = monitor.update(measurement, reference)
+                if stalled:
+                    log.warnings.append(stalled)
+                    if warn is not None:
+                        warn(stalled)
             try:
                 plant.command(command)
             except CommandError:
                 log.rejected_commands += 1
             if recorder is not None and not log.recording_error:
                 try:
-                    recorder.tick(measurement, reference, command, controller.last_state)
+                    recorder.tick(measurement, controller.desired(measurement.time, reference),
+                                  command, controller.last_state)
                 except OSError as error:  # disk full: control goes on, the bag so far stays
                     log.recording_error = (f'recording stopped at t={measurement.time:.3f} s: '
                                            f'{error.strerror or error}')
@@ -263,6 +291,11 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                     log.wrench.append(measurement.wrench)
                 if estimating:
                     log.estimate.append(np.array(getattr(controller, 'theta_hat')))
+                state = controller.last_state
+                if 'position_error' in state:
+                    log.task_error.append(np.array(state['position_error'], dtype=float))
+                if 'force_error' in state:
+                    log.force_error.append(np.array(state['force_error'], dtype=float))
             plant.step()
             log.ticks += 1
             if plant.fault:  # latched: the plant takes no more steps, the run ends here

@@ -41,6 +41,7 @@ from robot_control.nodes.common import (COMMANDS, DISCOVERY_SETTLE, LATEST, PUBL
                                         Diagnostics,
                                         QUIET_PUBLISHER, QUIET_SUBSCRIPTION, STREAM, changes_of,
                                         declare_table, node_names, spin_node, validating)
+from robot_control.reach import ReachMonitor, monitor_for
 from robot_control.signals import ReferenceSample
 from robot_control.task_space import quaternion_matrix
 from robot_control.ticks import TickAssembler
@@ -64,6 +65,7 @@ class ControllerNode(Node):
         self.last_answer: bytes | None = None  # CDR, re-sent as it is
         self._wire: dict[str, wire.ShapedEncoder] = {}
         self.trajectory: Trajectory | None = None
+        self.reach: ReachMonitor | None = None
         self.torque_per_amp = np.zeros(0)
         self.assembler = TickAssembler((STATES, APPLIED))
         self.source = self.get_fully_qualified_name()
@@ -191,6 +193,8 @@ class ControllerNode(Node):
                   'fault': controller.fault if controller else ''}
         warning = (getattr(controller, 'tare_refused', '')
                    or getattr(controller, 'singularity_warning', '')) if controller else ''
+        if not warning and controller is not None and self.reach is not None:
+            warning = self.reach.warning
         fields |= {'frozen_ticks': str(controller.frozen_ticks if controller else 0),
                    'resumes': str(controller.resumes if controller else 0),
                    'refused_inputs': ', '.join(f'{k}: {v}' for k, v in
@@ -241,6 +245,7 @@ class ControllerNode(Node):
                                     'not controlling until a valid set is given')
             return
         self.torque_per_amp = msgs.torque_per_amp(robot.motors)
+        self.reach = monitor_for(self.controller)  # a target not reached: WARN (once)
         self._wire = {name: wire.ShapedEncoder(msgtype) for name, msgtype in (
             ('voltage', msgs.JOINT_STATE), ('desired', msgs.JOINT_TRAJECTORY),
             ('state', msgs.JOINT_STATE))}
@@ -398,6 +403,8 @@ class ControllerNode(Node):
         elif self.last_stamp is not None and stamp < self.last_stamp:
             controller.reset()  # the simulation was reset (or restarted)
             self.assembler.clear()
+            if self.reach is not None:
+                self.reach.reset()
         self.last_stamp = stamp
         reference = self._reference(measurement.time)
         if self.assembler.contested:  # a second publisher's part came for this stamp
@@ -405,6 +412,10 @@ class ControllerNode(Node):
                                       'contested (a part of it came twice, different)')
         else:
             command = controller.step(measurement, reference, dt)
+            stalled = self.reach.update(measurement, reference) if self.reach else ''
+            if stalled:  # logged once; WARN on ~/status and /diagnostics while it lasts
+                self.get_logger().warn(stalled)
+                self._publish_status()
         if getattr(controller, 'tared', None) is not None or \
                 getattr(controller, 'tare_refused', '') != self._tare_said:
             self._after_tare(controller)
@@ -421,10 +432,14 @@ class ControllerNode(Node):
             None, stamp, (command,),
             lambda: msgs.voltages(time, robot.motor_joint_names, command, self.source))
         self.voltage_pub.publish(self.last_answer)
+        desired = controller.desired(time, reference)  # the target the law follows
+        target = desired.sample
         self.desired_pub.publish(encoders['desired'].encode(
-            (len(reference.position), len(reference.velocity), len(reference.acceleration)),
-            stamp, (reference.position, reference.velocity, reference.acceleration),
-            lambda: msgs.desired_point(time, robot.joint_names, reference)))
+            (desired.names, len(target.position), len(target.velocity),
+             len(target.acceleration), len(desired.effort)),
+            stamp, (target.position, target.velocity, target.acceleration, desired.effort),
+            lambda: msgs.desired_point(time, desired.names, target, desired.effort,
+                                       desired.frame)))
         self.state_pub.publish(encoders['state'].encode(
             tuple((key, len(value)) for key, value in state.items()), stamp,
             tuple(state.values()), lambda: msgs.controller_state(time, state,
