@@ -45,6 +45,7 @@ class ParamSpec:
     strict_minimum: bool = False
     length: int | None = None  # a fixed-length list of floats (not per joint); a default
     # list of floats without length or per_joint takes a list of any (non-zero) length
+    numbers: bool = False  # a list of floats of any length, empty included (a schedule)
 
     def limits(self) -> str:
         """'one of a, b' or 'range [low, high]' ('' when unconstrained)."""
@@ -86,6 +87,10 @@ class ParamSpec:
                 raise GainError(f'{self.name}: expected {n_joints} values (one per joint), '
                                 f'got {len(values)}')
             return [self._check_number(v) for v in values]
+        if self.numbers:
+            if not isinstance(value, Sequence) or isinstance(value, str):
+                raise GainError(f'{self.name}: expected a list of numbers, got {value!r}')
+            return [self._check_number(v) for v in value]
         if isinstance(self.default, list) and self.default \
                 and all(isinstance(v, float) for v in self.default):  # numbers, any length
             if not isinstance(value, Sequence) or isinstance(value, str) or not value:

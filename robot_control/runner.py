@@ -17,7 +17,7 @@ import numpy as np
 from robot_control import messages as msgs
 from robot_control.bag_blocks import TickBagProcess, start_writer_process
 from robot_control.controllers import CONTROLLERS, Controller
-from robot_control.errors import CommandError
+from robot_control.errors import CommandError, ConfigError
 from robot_control.scenario import Scenario
 from robot_control.signals import Measurement, ReferenceSample
 
@@ -45,6 +45,10 @@ class RunLog:
     fault: str = ''  # why the run stopped early (the simulation diverged), '' otherwise
     recording_error: str = ''  # why the recording failed (then no bag is left)
     final_state: dict[str, np.ndarray] = field(default_factory=dict)  # the last ~/state
+    # several controllers (robot_control.switching): each one's command per row (what it
+    # answered; only the owner's is applied) and the switches made, (time, from, to)
+    commands: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    switches: list[tuple[float, str, str]] = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every column as a numpy array."""
@@ -206,6 +210,9 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
 
     The log keeps every tick, or with ``max_log_rows`` every k-th so that memory stays flat on
     a long run (the bag, when recorded, keeps every tick)."""
+    if scenario.controllers or scenario.sim.get('switch.at'):
+        return run_switching(scenario, duration, edit, on_tick, max_log_rows, trajectory,
+                             record)
     if record:
         start_writer_process()  # (its start overlaps building the plant)
     plant, controller = build(scenario, edit)
@@ -275,8 +282,86 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     return log
 
 
+def run_switching(scenario: Scenario, duration: float, edit: Callable | None = None,
+                  on_tick: Callable[[Any, Controller, int], None] | None = None,
+                  max_log_rows: int | None = None, trajectory: Any = None,
+                  record: str | Path | None = None) -> RunLog:
+    """``run`` with several controllers side by side, as the ROS graph runs them: each
+    answers every tick (the same measurement), the owner's command is applied, the others
+    are on standby (overridden: what they integrate is held); the schedule of sim_bridge's
+    ``switch.at`` / ``switch.to`` hands the drives over at the first tick at or after each
+    time, the incoming law activated (bumpless) before it answers that tick. ``on_tick``
+    gets the owner. The log's rows are the owner's; ``commands`` has every controller's."""
+    from sim_bridge.plant import Plant
+    from robot_control.switching import node_name, schedule
+    if record:
+        raise ConfigError('recording a run with controller switches is not supported yet '
+                          '(the bag writer records one controller): run it without --record, '
+                          'or record the ROS graph')
+    where = str(scenario.path or 'scenario')
+    switches = schedule(scenario.sim, f'{where}: sim_bridge')
+    sections = dict(scenario.controllers) or {scenario.controller_name: scenario.controller}
+    for switch in switches:
+        if switch.to.lstrip('/') not in sections:
+            raise ConfigError(f'{where}: sim_bridge: switch.to names {switch.to}, which has no '
+                              f'section here (controllers: {", ".join(sections)})')
+    plant = Plant(scenario.sim, edit)
+    robot = plant.description
+    controllers = {node_name(name): CONTROLLERS[name](robot, values)
+                   for name, values in sections.items()}
+    owner = node_name(scenario.controller_name)
+    dt = plant.parameters['control_period']
+    ticks = int(round(duration / dt))
+    every = max(1, -(-ticks // max_log_rows)) if max_log_rows else 1
+    log = RunLog(robot.measured_names, robot.joint_names)
+    log.commands = {name: [] for name in controllers}
+    pending = list(switches)
+    for k in range(ticks):
+        if on_tick is not None:
+            on_tick(plant, controllers[owner], k)
+        measurement = plant.measure()
+        while pending and pending[0].due(measurement.time):
+            switch = pending.pop(0)
+            if switch.to != owner:
+                controllers[switch.to].activate()
+                log.switches.append((measurement.time, owner, switch.to))
+                owner = switch.to
+        answers = {}
+        for name, law in controllers.items():
+            reference = law.reference(measurement.time) if trajectory is None \
+                else ReferenceSample.of(trajectory, measurement.time)
+            answers[name] = (law.step(measurement, reference, dt), reference)
+        command, reference = answers[owner]
+        try:
+            plant.command(command)
+        except CommandError:
+            log.rejected_commands += 1
+        if k % every == 0:
+            log.time.append(measurement.time)
+            log.position.append(measurement.position)
+            log.velocity.append(measurement.velocity)
+            log.current.append(measurement.current)
+            log.command.append(np.asarray(command, dtype=float))
+            log.desired.append(reference.position)
+            if measurement.wrench is not None:
+                log.wrench.append(measurement.wrench)
+            for name, (answer, _) in answers.items():
+                log.commands[name].append(np.asarray(answer, dtype=float))
+        plant.step()
+        log.ticks += 1
+        if plant.fault:
+            log.fault = plant.fault
+            break
+    log.measurement_faults = controllers[owner].measurement_faults
+    log.final_state = dict(controllers[owner].last_state)
+    return log
+
+
 def run_parameters(scenario: Scenario, sim: Mapping[str, Any] | None = None,
                    controller: Mapping[str, Any] | None = None) -> Scenario:
     """A copy of ``scenario`` with some parameters replaced (for tests and sweeps)."""
+    primary = {**scenario.controller, **(controller or {})}
+    controllers = {**scenario.controllers, scenario.controller_name: primary} \
+        if scenario.controllers else {}
     return Scenario(scenario.path, {**scenario.sim, **(sim or {})}, scenario.controller_name,
-                    {**scenario.controller, **(controller or {})}, scenario.extra)
+                    primary, scenario.extra, controllers)

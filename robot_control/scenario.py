@@ -1,7 +1,9 @@
 """Scenario files: ROS 2 parameter files (``node_name: ros__parameters: ...``).
 
 The embedded runner reads the very files the nodes get with ``--params-file``: one
-``sim_bridge`` section and one controller section named after its node.
+``sim_bridge`` section and one controller section named after its node -- or several, when
+sim_bridge's ``active_controller`` names the one that owns the drives at t = 0 and
+``switch.at`` / ``switch.to`` hand them to the others (robot_control.switching).
 """
 
 from __future__ import annotations
@@ -85,6 +87,9 @@ class Scenario:
     controller_name: str
     controller: Mapping[str, Any]
     extra: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    # every controller section (the one above included) when there are several: they run
+    # side by side, switched by sim_bridge's switch.at / switch.to
+    controllers: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
 
 def _section(document: Mapping[str, Any], node: str, where: str) -> dict[str, Any]:
@@ -120,13 +125,33 @@ def parse_scenario(document: Any, where: str = '<scenario>', path: Path | None =
     if unknown:
         raise ConfigError(f'{where}: unknown node {unknown[0]!r} (known: {SIM_SECTION}, '
                           f'{RECORDER_SECTION}, {PLANNER_SECTION}, {", ".join(CONTROLLERS)})')
-    if len(controllers) != 1:
-        raise ConfigError(f'{where}: expected exactly one controller section, found '
-                          f'{len(controllers)} ({", ".join(controllers) or "none"})')
+    if not controllers:
+        raise ConfigError(f'{where}: expected exactly one controller section, found none')
     extra = {n: _section(document, n, where) for n in names
              if n in (RECORDER_SECTION, PLANNER_SECTION)}
-    return Scenario(path, _section(document, SIM_SECTION, where), controllers[0],
-                    _section(document, controllers[0], where), extra)
+    sim = _section(document, SIM_SECTION, where)
+    if len(controllers) == 1:
+        return Scenario(path, sim, controllers[0], _section(document, controllers[0], where),
+                        extra)
+    return _switching(path, sim, {n: _section(document, n, where) for n in controllers}, extra,
+                      where)
+
+
+def _switching(path: Path | None, sim: dict[str, Any], sections: dict[str, dict[str, Any]],
+               extra: dict[str, dict[str, Any]], where: str) -> Scenario:
+    """A scenario of several controllers: the first owner and the switches name them."""
+    from robot_control.switching import schedule
+    first = str(sim.get('active_controller') or '').lstrip('/')
+    listed = ', '.join(sections)
+    if first not in sections:
+        raise ConfigError(f'{where}: several controller sections ({listed}): '
+                          'sim_bridge.active_controller names the one that owns the drives at '
+                          f't = 0{f" (it names {first!r})" if first else ""}')
+    for switch in schedule(sim, f'{where}: sim_bridge'):
+        if switch.to.lstrip('/') not in sections:
+            raise ConfigError(f'{where}: sim_bridge: switch.to names {switch.to}, which has no '
+                              f'section here (controllers: {listed})')
+    return Scenario(path, sim, first, sections[first], extra, sections)
 
 
 def read_text_file(path: Path, what: str = 'a parameter file') -> str:

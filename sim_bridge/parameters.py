@@ -29,10 +29,17 @@ SIM_BRIDGE_PARAMETERS = table([
               'of the slowest robot_control recorder (it holds the next step for it), so a '
               'kill -9 of one loses at most its chunk being filled and this much; 0 = never '
               'wait', minimum=0.0, maximum=60.0),
-    ParamSpec('active_controller', '', '', "the controller node that may own the drives (e.g. "
+    ParamSpec('active_controller', '', '', "the controller node that owns the drives (e.g. "
               "/impedance_controller); '' = the first to answer, except a node refused while "
-              "another owned them (standby). Setting it hands the drives over at the next "
-              "tick, after one period at zero volts (the incoming law starts from there)"),
+              "another owned them (standby). Setting it switches the drives at a tick "
+              "boundary, bumpless: the incoming law starts from the present state and the "
+              "applied voltage, the outgoing one goes to standby (also ~/switch_controller; "
+              "refused, nothing changed, when the node is not running or not controlling)"),
+    ParamSpec('switch.at', [], 's', 'scheduled switches: the sim times (ascending); the drives '
+              'go to switch.to[i] at the first tick at or after switch.at[i]', minimum=0.0,
+              numbers=True, runtime=False),
+    ParamSpec('switch.to', [], '', 'scheduled switches: the controller node of each '
+              'switch.at (e.g. /inverse_dynamics_controller)', runtime=False),
     ParamSpec('paused', False, '', 'hold the simulation (also the ~/pause service; started '
               'paused, not even t = 0 goes out); ~/step advances one period while paused'),
     ParamSpec('gravity', True, '', 'gravity on (false: horizontal plane)', runtime=False),

@@ -56,6 +56,11 @@ class Controller(ABC):
     # s over which a law that resumes (after a stop, or started late) joins its reference
     # from the present state (``resume``)
     RESUME_SECONDS: ClassVar[float] = 0.5
+    # s over which the voltage difference at a switch fades out (``bumpless_start``): short,
+    # since the difference acts on the robot as a disturbance while it lasts (measured, PID
+    # to computed torque mid-move on the two-link arm: 2.6 mrad of error with 0.5 s, 0.4 mrad
+    # with 0.02 s, 0.2 mrad without a switch)
+    TRANSFER_SECONDS: ClassVar[float] = 0.02
 
     def __init__(self, robot: RobotDescription, parameters: Mapping[str, Any] | None = None
                  ) -> None:
@@ -90,6 +95,8 @@ class Controller(ABC):
         self._last_good_output: np.ndarray | None = None
         self._not_overridden = np.zeros(robot.n_joints, dtype=bool)
         self.frozen_ticks = 0  # ticks whose integrated state was held (overridden drives)
+        self._activating = False  # handed the drives: the next step starts bumpless
+        self.switches = 0  # times the law was handed the drives (``activate``)
         self._adopt(values)
         self.reset()
 
@@ -130,6 +137,8 @@ class Controller(ABC):
         self.override = self._not_overridden
         self.resumed: tuple[float, np.ndarray, np.ndarray] | None = None  # (t, e0, e0')
         self.resumes = 0  # times the law joined its reference again from the present state
+        # a switch's voltage difference, fading out (``bumpless_start``): (t, difference)
+        self.transfer: tuple[float, np.ndarray] | None = None
         self.reset_state()
 
     @abstractmethod
@@ -156,12 +165,15 @@ class Controller(ABC):
         return last is not None and not any(measurement.voltage.tolist()) and any(
             last.tolist())
 
-    def resume(self, measurement: Measurement, reference: ReferenceSample) -> None:
+    def resume(self, measurement: Measurement, reference: ReferenceSample,
+               velocity: bool = True) -> None:
         """Join ``reference`` from the present state over RESUME_SECONDS: the intent of a
         law that was stopped, or that starts late (a restart), is stale; the robot moves on
-        from where it is, not from where the reference went meanwhile."""
+        from where it is, not from where the reference went meanwhile. ``velocity=False``:
+        from the present position only (a switch: ``activate``)."""
         q, qd = self.joint_positions(measurement)
-        self.resumed = (measurement.time, q - reference.position, qd - reference.velocity)
+        self.resumed = (measurement.time, q - reference.position,
+                        qd - reference.velocity if velocity else np.zeros_like(qd))
         self.resumes += 1
 
     def joined(self, reference: ReferenceSample, time: float) -> ReferenceSample:
@@ -180,6 +192,55 @@ class Controller(ABC):
             reference.position + (1.0 - rise) * e0 + length * h1 * e0_dot,
             reference.velocity - rise_d / length * e0 + h1_d * e0_dot,
             reference.acceleration - rise_dd / length**2 * e0 + h1_dd / length * e0_dot)
+
+    def activate(self) -> None:
+        """The drives are handed to this law from its next step (a controller switch, as
+        ros2_control's controller manager activates a controller between two cycles): that
+        step starts from the present state (``resume``) and the applied voltage
+        (``bumpless_start``)."""
+        self._activating = True
+
+    def bumpless_start(self, measurement: Measurement, output: np.ndarray) -> np.ndarray:
+        """The first output after a switch: ``measurement.voltage``, what the drives applied
+        over the last period, so the voltage does not jump. ``output`` is what the law
+        computed at this tick (from the present state: its error is zero). A law with an
+        integrator initialises it so (JointPID); by default the difference is a transfer
+        offset added to the law's output and faded out over TRANSFER_SECONDS (a smoothstep:
+        at most 1.875 dt / TRANSFER_SECONDS of it a tick) -- state the law's ``~/state`` does
+        not show, hence ``transfer`` and the node's status."""
+        applied = np.array(measurement.voltage, dtype=float)
+        difference = applied - output
+        self.transfer = (measurement.time, difference) if difference.any() else None
+        return applied
+
+    def _transferred(self, output: np.ndarray, time: float) -> np.ndarray:
+        """``output`` plus what is left of the transfer offset at ``time``."""
+        assert self.transfer is not None
+        start, difference = self.transfer
+        s = (time - start) / self.TRANSFER_SECONDS
+        if s >= 1.0:
+            self.transfer = None
+            return output
+        return self.saturate(output + (1.0 - smoothstep(s)[0]) * difference)
+
+    def _start_bumpless(self, measurement: Measurement, reference: ReferenceSample,
+                        dt: float) -> np.ndarray:
+        """The step at which the law is handed the drives: its reference joined from the
+        present position, nothing held (the law was on standby: what the drives applied was
+        not its output), the output the applied voltage. Not from the present velocity: the
+        drives were under control until this tick, so the velocity error is the outgoing
+        law's tracking plus the encoder's velocity noise (measured mid-move on the two-link
+        arm: 0.008 rad/s against 0.011 rad/s of noise), which the joined reference would
+        carry for RESUME_SECONDS (0.8 mrad of error, 0.16 mrad without)."""
+        self._activating = False
+        self.switches += 1
+        self.transfer = None
+        self.override = self._not_overridden
+        self.resume(measurement, reference, velocity=False)
+        output = self.update(measurement, self.joined(reference, measurement.time), dt)
+        output = self.bumpless_start(measurement, output)
+        self._last_good_output = self._last_output = output
+        return output
 
     def held_state(self) -> dict[str, np.ndarray]:
         """``last_state`` fields that show INTEGRATED state under another name, as held."""
@@ -207,6 +268,8 @@ class Controller(ABC):
         bad = [] if measurement.known_finite else non_finite_fields(measurement)
         if not bad:
             self.fault, self._held_ticks = '', 0
+            if self._activating:
+                return self._start_bumpless(measurement, reference, dt)
             override = self.override = self.overridden(measurement)
             if override is not self._not_overridden and self.stopped(measurement) or \
                     self._last_output is None and measurement.time > 0.0:
@@ -220,6 +283,8 @@ class Controller(ABC):
                 self._hold(before, override)
             else:
                 output = self.update(measurement, reference, dt)
+            if self.transfer is not None:
+                output = self._transferred(output, measurement.time)
             self._last_good_output = self._last_output = output  # (copied only when held)
             return output
         return self.hold(f'non-finite {", ".join(bad)} in the measurement at '

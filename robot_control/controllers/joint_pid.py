@@ -255,6 +255,7 @@ class JointPID(Controller):
         torque = self.k_p * error + self.integral + self.k_d * self.derivative + feedforward
         voltage = torque / self.torque_per_volt
         applied = self.saturate(voltage)
+        self._wanted = voltage  # (before the limits: what bumpless_start balances)
         saturated = applied != voltage
         self._integrate(error, torque, applied * self.torque_per_volt, saturated, dt)
         self.last_state = {'error': error, 'integral': self.integral.copy(),
@@ -262,6 +263,24 @@ class JointPID(Controller):
                            'saturated': saturated.astype(float),
                            'overridden': self.override.astype(float), **self.gain_state}
         return applied
+
+    def bumpless_start(self, measurement: Measurement, output: np.ndarray) -> np.ndarray:
+        """The classic bumpless transfer: the integral takes the difference between the
+        applied voltage and the law's output (its error is zero at the switch, so I = what
+        the drive applied less the derivative and feedforward terms). A joint without an
+        integral (k_i = 0), or the part beyond the clamp of anti_windup=clamping, goes to the
+        base class's fading transfer offset."""
+        applied = np.asarray(measurement.voltage, dtype=float)
+        wanted = self.integral + (applied - self._wanted) * self.torque_per_volt
+        if self.values['anti_windup'] == 'clamping':
+            wanted = np.clip(wanted, -self.integral_limit, self.integral_limit)
+        integral = np.where(self.k_i > 0, wanted, self.integral)
+        output = self.saturate((self._wanted * self.torque_per_volt + integral - self.integral)
+                               / self.torque_per_volt)
+        self.integral = integral
+        self.last_state['integral'] = integral.copy()
+        self.last_state['voltage'] = output
+        return super().bumpless_start(measurement, output)
 
     def _integrate(self, error: np.ndarray, torque: np.ndarray, torque_applied: np.ndarray,
                    saturated: np.ndarray, dt: float) -> None:

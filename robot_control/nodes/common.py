@@ -136,6 +136,8 @@ def ros_default(spec: ParamSpec) -> Any:
     """The default as a value rclpy can type (an empty list is typed as a double array)."""
     if spec.per_joint or spec.length is not None:  # dynamically typed: None = not set
         return [float(v) for v in spec.default] if spec.default else None
+    if spec.numbers:
+        return [float(v) for v in spec.default] or Parameter.Type.DOUBLE_ARRAY
     if isinstance(spec.default, list):
         return list(spec.default) or Parameter.Type.STRING_ARRAY
     return spec.default
