@@ -48,6 +48,10 @@ class CommandGate:
     refused: dict[str, int] = field(default_factory=dict)
     standby: set[str] = field(default_factory=set)  # refused while another owned the drives
     assigned: str = ''  # the only source that may take the drives ('' = the first to answer)
+    # controllers meant to run beside the owner (a switching scenario's, or switched out):
+    # their answers are standby answers (ignored and counted), not a second controller
+    expected: set[str] = field(default_factory=set)
+    heard: dict[str, int] = field(default_factory=dict)  # each source's newest stamp
 
     def offered(self, stamp_ns: int) -> None:
         """A measurement stamped ``stamp_ns`` went out: its answer is the one awaited."""
@@ -64,6 +68,11 @@ class CommandGate:
             if self.lockstep:
                 return self._count(self.ignored, IGNORE, 'unstamped')
             stamp_ns = now_ns
+        self.heard[source] = stamp_ns
+        if source in self.expected and source != self.owner and (
+                self.owner is not None or self.assigned and source != self.assigned):
+            self.standby.add(source)
+            return self._count(self.ignored, IGNORE, 'standby')
         if self.owner is not None and source != self.owner:
             competing = stamp_ns in (self.pending_ns, self.answered_ns)
             what = 'answers the same measurement as' if competing else 'publishes while'
@@ -113,6 +122,7 @@ class CommandGate:
         self.standby.discard(source)
         if owner is not None and owner != source:
             self.standby.add(owner)  # switched out: back only by another hand-over
+            self.expected.add(owner)  # (its answers are standby answers from now on)
         return owner
 
     def release(self) -> str | None:

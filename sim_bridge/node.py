@@ -38,6 +38,7 @@ from robot_control import messages as msgs
 from robot_control import wire
 from robot_control.errors import CommandError
 from robot_control.model import description_to_json
+from robot_control.switching import node_name
 from robot_control.nodes.common import (DISCOVERY_SETTLE, LATEST, PUBLISHED, QUIET_PUBLISHER,
                                         STREAM, Diagnostics, changes_of, declare_table,
                                         node_names, spin_node, validating)
@@ -46,6 +47,7 @@ from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.plant import Plant
 from sim_bridge.recorder_pace import RecorderPace
 from sim_bridge.supervisor import Supervisor, request_realtime_scheduling
+from sim_bridge.switching import ControllerSwitching
 
 REOFFER_AFTER = 0.5  # s of wall time without an answer before the measurement is re-sent
 OVERRUN_WARN_PERCENT = 1.0  # realtime: ~/status is WARN past this share of late ticks
@@ -74,7 +76,7 @@ def _diagnostic_message(fields: dict[str, str], waiting_long: bool, overrunning:
     return 'paused' if fields['paused'] == 'true' else f'running ({fields["mode"]})'
 
 
-class SimBridgeNode(Node):
+class SimBridgeNode(ControllerSwitching, Node):
     """The simulated hardware."""
 
     def __init__(self) -> None:
@@ -103,6 +105,7 @@ class SimBridgeNode(Node):
                                                  PUBLISHED, **quiet)
         self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
         self.description_pub.publish(String(data=description_to_json(robot)))
+        self._init_switching(values)  # active_controller, switch.*, ~/switch_controller
         # spin_node's TickLoop waits on the commands alone (the executor does the rest)
         # (taken as CDR bytes and read by robot_control.wire: rclpy's message conversion
         # costs more than the rest of a tick; the per-tick messages go out as bytes too)
@@ -152,6 +155,8 @@ class SimBridgeNode(Node):
     def _check(self, changes: dict[str, Any]) -> None:
         SIM_BRIDGE_PARAMETERS.update(self.plant.parameters, changes, self.plant.description
                                      .n_joints)
+        if 'active_controller' in changes:
+            self._check_active_controller(changes['active_controller'])
 
     def _apply(self, parameters: list[Parameter]) -> None:
         changes = changes_of(parameters)
@@ -162,7 +167,7 @@ class SimBridgeNode(Node):
             if 'paused' in changes:
                 self.paused = bool(changes['paused'])
             if 'active_controller' in changes:
-                self._hand_over(changes['active_controller'])
+                self._switch_parameter(changes['active_controller'])
             self._go_on()  # an answer that came while paused, or a longer lag
         self.get_logger().info(f'parameters changed: {changes}')
 
@@ -186,6 +191,8 @@ class SimBridgeNode(Node):
                 self.supervisor.say_once(verdict.reason, f'refused command: {verdict.reason}',
                                          self.get_logger())
             if verdict.action != ANSWER:
+                if self.switching is not None:  # (the incoming's answer, on standby)
+                    self.progress_switch()
                 return
             try:
                 self.plant.command(self._in_motor_order(message))
@@ -247,19 +254,13 @@ class SimBridgeNode(Node):
             with self.lock:
                 self._release(f'{owner} no longer publishes motor_voltage')
 
-    def _hand_over(self, source: str) -> None:
-        """The drives to ``source`` from the next tick, after one period at zero volts: in
-        lockstep zero volts answers the pending measurement, so the incoming law sees a stop
-        and starts from the present state (robot_control.controllers.base ``resume``)
-        (caller holds the lock)."""
-        left = self.gate.hand_to(source)
-        self.plant.hold_zero()
-        if self.mode == 'lockstep' and self.gate.waiting and self.started:
-            self.gate.answered_by_plant()
-            self.answer_ready = True
-        self.get_logger().warn(f'drives handed from {left or "nobody"} to '
-                               f'{source or "the first controller to answer"} (one period at '
-                               'zero volts)')
+    def _switch_parameter(self, value: str) -> None:
+        """active_controller set: a switch to that node ('' = to the first controller that
+        answers, no hand-over) (caller holds the lock)."""
+        if not value:
+            self.gate.assigned = ''
+            return
+        self._start_switch(node_name(value), None, 'active_controller')
 
     def _release(self, why: str) -> None:
         left = self.gate.release()
@@ -285,7 +286,8 @@ class SimBridgeNode(Node):
             self.supervisor.say_once('fault', f'fault: {self.plant.fault} (call ~/reset to '
                                      'start again)', self.get_logger(), error=True)
             return
-        self._publish_measurement()
+        if not self.switch_holds():  # (a due switch holds the measurement until it is done)
+            self._publish_measurement()
 
     def _publish_measurement(self) -> None:
         sample = self.plant.measure()
@@ -303,6 +305,7 @@ class SimBridgeNode(Node):
             None, stamp, (sample.position, sample.velocity, sample.effort),
             lambda: msgs.joint_state(sample, self.source))))
         self.tick_messages = messages
+        self.last_offered_ns = stamp
         if self.mode == 'lockstep':
             self.gate.offered(stamp)
         self.started = True
@@ -328,6 +331,8 @@ class SimBridgeNode(Node):
             self.resolve_topic_name('motor_voltage')))
         if not (node_names(subscribers) & commanders):
             return False
+        if self.gate.expected - (node_names(subscribers) & commanders):
+            return False  # a switching scenario starts with all its controllers
         publishers = [self.joint_pub, self.applied_pub] + \
             ([self.wrench_pub] if self.wrench_pub is not None else [])
         return all(p.get_subscription_count() >= self.count_subscribers(p.topic_name)
@@ -384,6 +389,8 @@ class SimBridgeNode(Node):
                 'mode': self.mode, 'real_time_factor': f'{factor:.3f}',
                 'paused': str(self.paused).lower(),
                 'command_source': self.gate.owner or '',
+                'switches': str(self.switches_done),
+                'switching_to': self.switching.to if self.switching is not None else '',
                 'ignored_commands': str(self.gate.ignored_count),
                 'ignored': ', '.join(f'{k}: {v}' for k, v in self.gate.ignored.items()),
                 'refused_commands': str(self.gate.refused_count),

@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robot_control.controllers import JointPID
 from robot_control.errors import ConfigError
 from robot_control.runner import run
 from robot_control.scenario import load_scenario, parse_scenario

@@ -63,7 +63,8 @@ def test_the_owner_restarted_takes_the_drives_again_but_a_switched_out_one_does_
     assert gate.decide(MS, '/a', MS).action == ANSWER
     assert gate.hand_to('/b') == '/a'
     gate.offered(2 * MS)
-    assert gate.decide(2 * MS, '/a', 2 * MS).action == REFUSE  # switched out: standby
+    # switched out: on standby, its answers ignored (counted, not a second controller)
+    assert gate.decide(2 * MS, '/a', 2 * MS).reason == 'standby'
     assert gate.decide(2 * MS, '/c', 2 * MS).action == REFUSE  # assigned to /b alone
     assert gate.decide(2 * MS, '/b', 2 * MS).action == ANSWER
     assert gate.hand_to('') == '/b'

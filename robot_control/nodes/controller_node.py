@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from std_srvs.srv import Trigger
+from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from robot_control import messages as msgs
@@ -91,6 +91,11 @@ class ControllerNode(Node):
         self._ready_timer = self.create_timer(0.05, self._subscribe_when_ready)
         self.create_timer(1.0, self._publish_status)
         self.create_service(Trigger, '~/reset', self._reset)
+        # called by sim_bridge at a switch (robot_control.switching): true = the drives are
+        # this node's from the next new measurement (bumpless), false = standby
+        self.create_service(SetBool, '~/activate', self._activate)
+        self.drives = ''  # 'active' or 'standby' once sim_bridge said so
+        self.not_controlling = ''  # why the parameters were refused for the robot
         if hasattr(controller_class, 'tare'):  # the force laws: zero the F/T, set F_d
             self.create_service(Trigger, '~/tare', self._tare)
             self.create_subscription(WrenchStamped, '~/target_wrench', self._on_target_wrench,
@@ -136,6 +141,29 @@ class ControllerNode(Node):
                             'the present state' + ('; the tare (wrench.offset) is kept' if
                                                    hasattr(self.controller, 'tare') else ''))
         self.get_logger().info(response.message)
+        return response
+
+    def _activate(self, request: SetBool.Request, response: SetBool.Response
+                  ) -> SetBool.Response:
+        """sim_bridge hands this node the drives (true: its law starts from the present
+        state and the applied voltage at the next new measurement -- it has answered the
+        last one) or puts it on standby (false: its answers are not applied, what its law
+        integrates is held). Refused when not controlling, with the reason."""
+        if not request.data:
+            self.drives = 'standby'
+            response.success, response.message = True, 'on standby'
+        elif self.controller is None:
+            response.success = False
+            response.message = 'not controlling: ' + (self.not_controlling or
+                                                      'no robot yet (/robot_description)')
+        else:
+            self.controller.activate()
+            self.drives = 'active'
+            response.success = True
+            response.message = (f'active from the measurement after '
+                                f't={(self.last_stamp or 0) * 1e-9:.6f} s (bumpless)')
+        self.get_logger().info(f'~/activate {str(request.data).lower()}: {response.message}')
+        self._publish_status()
         return response
 
     def _tare(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -188,7 +216,9 @@ class ControllerNode(Node):
                   'last_stamp': f'{(self.last_stamp or 0) * 1e-9:.6f}',
                   'measurement_faults': str(controller.measurement_faults if controller
                                             else 0),
-                  'fault': controller.fault if controller else ''}
+                  'fault': controller.fault if controller else '',
+                  'drives': self.drives,
+                  'switches': str(controller.switches if controller else 0)}
         warning = getattr(controller, 'tare_refused', '') if controller else ''
         fields |= {'frozen_ticks': str(controller.frozen_ticks if controller else 0),
                    'resumes': str(controller.resumes if controller else 0),
@@ -213,9 +243,12 @@ class ControllerNode(Node):
                 self.foreign and 'measurements not from the plant dropped: '
                 + fields['foreign_measurements'],
                 contested and f'{contested} contested ticks held',
-                controller is None and 'not controlling') if text), '')
+                controller is None and ('not controlling: ' + self.not_controlling
+                                        if self.not_controlling else 'not controlling'))
+                if text), '')
             level = DiagnosticStatus.WARN if message else DiagnosticStatus.OK
-            message = message or 'controlling'
+            message = message or ('on standby (another controller owns the drives)'
+                                  if self.drives == 'standby' else 'controlling')
         status = DiagnosticStatus(level=level, name=self.get_name(), message=message,
                                   values=[KeyValue(key=k, value=v) for k, v in fields.items()])
         self.status_pub.publish(status)
@@ -236,9 +269,12 @@ class ControllerNode(Node):
         try:
             self.controller = self.controller_class(robot, self.values)
         except (GainError, ConfigError) as error:
-            self.get_logger().error(f'parameters refused for robot {robot.name!r}: {error}; '
-                                    'not controlling until a valid set is given')
+            self.not_controlling = f'parameters refused for robot {robot.name!r}: {error}'
+            self.get_logger().error(f'{self.not_controlling}; not controlling until a valid '
+                                    'set is given')
+            self._publish_status()
             return
+        self.not_controlling = ''
         self.torque_per_amp = msgs.torque_per_amp(robot.motors)
         self._wire = {name: wire.ShapedEncoder(msgtype) for name, msgtype in (
             ('voltage', msgs.JOINT_STATE), ('desired', msgs.JOINT_TRAJECTORY),
