@@ -38,6 +38,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.task import Future
 from std_srvs.srv import SetBool
@@ -81,8 +82,11 @@ class ControllerSwitching:
         for name in self.gate.expected:  # (discovered before the first switch is due)
             self._client(name)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        # its own group: the request waits (async) for the switch, and a callback group is
+        # busy while one of its callbacks waits -- in the node's default group it would hold
+        # back the incoming node's answer and every timer
         self.create_service(SetParametersAtomically, '~/switch_controller',
-                            self._switch_service)
+                            self._switch_service, callback_group=ReentrantCallbackGroup())
         self.create_timer(0.1, self.watch_switch)
 
     # -- what may be switched to ---------------------------------------------------------
@@ -187,7 +191,8 @@ class ControllerSwitching:
         self.gate.expected.add(switching.to)
         self.switching = None
         self.switches_done += 1
-        at = self.plant.time
+        # the first tick of the incoming law: the measurement held back, else the next one
+        at = self.plant.time if self.switch_held else self.plant.time + self.period
         message = f'drives handed from {left or "nobody"} to {switching.to} at t={at:.6f} s ' \
             f'({switching.origin}; bumpless: it starts from the present state and the ' \
             'applied voltage)'

@@ -49,20 +49,24 @@ def test_scheduled_switches_equal_the_embedded_run_and_bad_switches_change_nothi
     status = Collector(ros_graph, DiagnosticStatus, '/sim_bridge/status')
     for module in ('joint_pid_controller', 'inverse_dynamics_controller'):
         ros_graph.start(f'robot_control.nodes.{module}', *params(CONFIG))
-    # refused for the robot: its reference leaves the joint limits (check_reach)
+    # refused for the robot: K_P not positive definite
     ros_graph.start('robot_control.nodes.gravity_pd_controller',
-                    *params('two_link_gravity_pd.yaml'), '-p', 'reference.amplitude:=[9.0, 0.0]',
+                    *params('two_link_gravity_pd.yaml'), '-p', 'kp:=[0.0, 20.0]',
                     label='refused')
     ros_graph.start('sim_bridge.node', *params(CONFIG))
     ros_graph.spin_until(lambda: applied.last_stamp() >= UNTIL, 120, f'{UNTIL} s of sim time')
     held = ros_graph.pause(seen_by=applied)
+    last = round(held * 1e9)  # (this process's view lags: every answer to t <= held, here)
+    ros_graph.spin_until(lambda: {m.header.frame_id for m in commands.messages
+                                  if round(stamp_of(m) * 1e9) == last} >= {PID, CT}, 30,
+                         'both answers to the measurement held')
 
-    log = run(load_scenario(CONFIG_DIR / CONFIG), held + 0.0005)
+    log = run(load_scenario(CONFIG_DIR / CONFIG), held + 0.001)  # (t = 0 to held)
     expected = {name: np.array(rows) for name, rows in log.commands.items()}
     for name in (PID, CT):
         mine = {round(stamp_of(m) * 1e9): list(m.effort) for m in commands.messages
                 if m.header.frame_id == name}
-        ticks = sorted(mine)
+        ticks = sorted(t for t in mine if t <= round(held * 1e9))
         assert ticks[0] == 0 and len(ticks) == len(expected[name]), name
         got = np.array([mine[t] for t in ticks])
         assert np.abs(got - expected[name]).max() <= 1e-12, name
