@@ -47,7 +47,7 @@ from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.plant import Plant
 from sim_bridge.recorder_pace import RecorderPace
 from sim_bridge.supervisor import Supervisor, request_realtime_scheduling
-from sim_bridge.switching import ControllerSwitching
+from sim_bridge.node_switching import ControllerSwitching
 
 REOFFER_AFTER = 0.5  # s of wall time without an answer before the measurement is re-sent
 OVERRUN_WARN_PERCENT = 1.0  # realtime: ~/status is WARN past this share of late ticks

@@ -137,8 +137,8 @@ def test_a_killed_owner_is_noticed_within_a_second_and_a_refused_standby_never_t
         ros_graph):
     """Issue 25, item 1: the standby (refused while the first owned the drives) does not
     take the drives when the owner dies -- lockstep holds the robot -- until it is handed them
-    with sim_bridge's active_controller; it then starts from the present state (one period
-    at 0 V, then no error and no kick) and the stamps never skip a tick."""
+    with sim_bridge's active_controller; it then starts from the present state and the
+    applied voltage (bumpless: no error and no kick) and the stamps never skip a tick."""
     ros_graph.start('sim_bridge.node', *params('pid_disturbance.yaml'))
     states = Collector(ros_graph, JointState, '/joint_states', graph.KEEP_ALL)
     first = ros_graph.start('robot_control.nodes.joint_pid_controller',
@@ -160,7 +160,9 @@ def test_a_killed_owner_is_noticed_within_a_second_and_a_refused_standby_never_t
     held = ros_graph.pause(seen_by=states)  # the time the graph holds at, seen here too
     ros_graph.resume()
     ros_graph.spin_for(1.0)  # nothing to wait for: the point is that nothing happens
-    assert states.last_stamp() == held  # lockstep holds the robot: no step from a stale intent
+    # lockstep holds the robot: no step from a stale intent (compared in ns: 1.511 from the
+    # message reads back 1.5110000000000001 from sec + nanosec)
+    assert round(states.last_stamp() * 1e9) == round(held * 1e9)
     commands = Collector(ros_graph, JointState, '/motor_voltage', graph.KEEP_ALL)
     applied = Collector(ros_graph, JointState, '/sim_bridge/applied_voltage', graph.KEEP_ALL)
     control = Collector(ros_graph, JointState, '/standby/state', graph.KEEP_ALL)
@@ -169,17 +171,20 @@ def test_a_killed_owner_is_noticed_within_a_second_and_a_refused_standby_never_t
                          >= 200, 20, '200 ticks of the standby commanding')
     taken = [m for m in commands.messages if stamp_of(m) > held + 1e-9]
     assert taken and {m.header.frame_id for m in taken} == {'/standby'}
-    # the hand-over period at 0 V, then the standby's first answer starts from where the
-    # joint is: no error at the first tick it controls, no kick in its volts
+    # bumpless: the plant holds what it applied for the period of the hand-over (nobody owns
+    # the drives to answer it), and the standby's first answer is that voltage, from where
+    # the joint is: no error at the first tick it controls, no kick in its volts
+    before = [m for m in applied.messages if stamp_of(m) <= held + 1e-9]
     first_applied = next(m for m in applied.messages if stamp_of(m) > held + 1e-9)
-    assert list(first_applied.effort) == [0.0]
+    if before:
+        assert list(first_applied.effort) == list(before[-1].effort)
     after = [m for m in control.messages if stamp_of(m) > held + 1e-9]
     error = [m.position[list(m.name).index('error.0')] for m in after]
     assert abs(error[0]) < 1e-3
-    # from the 0 V of the hand-over, the volts change by millivolts a tick (measured: at
-    # most 6 mV over 0.2 s), where a stale intent would have stepped them at once
+    # from the applied voltage the volts change by millivolts a tick, where a stale intent
+    # would have stepped them at once
     volts = [list(m.effort)[0] for m in taken[:200]]
-    assert len(volts) == 200 and abs(volts[0]) < 0.05
+    assert len(volts) == 200 and abs(volts[0] - list(first_applied.effort)[0]) < 1e-12
     assert max(abs(b - a) for a, b in zip(volts, volts[1:])) < 0.05
     # one tick per answer, never a skipped one
     stamps = sorted({_ns(m) for m in states.messages if _ns(m) >= round(held * 1e9)})
