@@ -114,6 +114,13 @@ def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
         _plot_output(Path(args.plot), '--plot', config)
     if args.record and args.plot and same_file(args.record, args.plot):
         raise ConfigError(f'--record and --plot are the same file ({args.record})')
+    if args.video:
+        from robot_control.video import check_output
+        _writable(Path(args.video), '--video', config)
+        check_output(args.video)
+        for other, flag in ((args.record, '--record'), (args.plot, '--plot')):
+            if other and same_file(other, args.video):
+                raise ConfigError(f'--video and {flag} are the same file ({args.video})')
 
 
 def _file_identity(path: str) -> tuple[int, int, int] | None:
@@ -132,6 +139,13 @@ def _run(args: argparse.Namespace) -> int:
     if args.record:  # the bag's writer process starts while this one loads the scenario
         from robot_control.bag_blocks import start_writer_process
         start_writer_process()
+    if args.video:  # (before MuJoCo is imported: it reads MUJOCO_GL once; where no OpenGL
+        # renders, one line says what to install -- before the run, not after it)
+        from robot_control.video import INSTALL_HINT, VideoUnavailable, renders, select_gl
+        chosen = os.environ.get('MUJOCO_GL')  # (the user's: select_gl does not probe it)
+        backend = select_gl()
+        if chosen and not renders(backend):
+            raise VideoUnavailable(f'MUJOCO_GL={backend} cannot render here; {INSTALL_HINT}')
     scenario = _scenario(args.config)
     sim = sim_parameters(scenario)
     if sim['mode'] != 'lockstep':
@@ -155,6 +169,8 @@ def _run(args: argparse.Namespace) -> int:
     ran = f' (stopped after {log.ticks} of {ticks} ticks)' if log.ticks < ticks else ''
     print(f'ran {scenario.controller_name} on {scenario.sim.get("robot", "single_link")} for '
           f'{args.duration:g} s of sim time ({ticks} ticks){ran}')
+    for at, left, taken in log.switches:
+        print(f'switch at t={at:.6f} s: the drives from {left} to {taken} (bumpless)')
     state = log.final_state
     if 'position_error' in state:  # task space: the tool's error, not the joints'
         print('final tool position error x - x_d [m]: '
@@ -173,6 +189,11 @@ def _run(args: argparse.Namespace) -> int:
         print(f'bag:  {Path(args.record).resolve()}')
     if args.plot:
         print(f'plot: {plot_run(log, args.plot, Path(args.config).stem).resolve()}')
+    if args.video:  # from the run's own log: no bag needed
+        from robot_control.video import render_tracks, tracks_of_log
+        positions, wrench = tracks_of_log(log)
+        for line in render_tracks(positions, wrench, args.video, scenario).lines():
+            print(f'video: {line}')
     if log.fault:
         print(f'robot-control: fault: {log.fault}', file=sys.stderr)
     if log.recording_error:  # (the run went on; the writer removed the unfinished bag)
@@ -376,6 +397,8 @@ def parser() -> argparse.ArgumentParser:
     run_p.add_argument('--record', help='write an MCAP bag here (as OUT.partial-PID until it '
                        'is complete: a crash leaves that file, bag recover completes it)')
     run_p.add_argument('--plot', help='write a PNG plot here')
+    run_p.add_argument('--video', help='render the run here with MuJoCo, offscreen (.mp4, .gif '
+                       'or a .png still of the end; as robot-control video)')
     run_p.set_defaults(func=_run)
     robots_p = sub.add_parser('robots', help='list the robots')
     robots_p.set_defaults(func=_robots)

@@ -447,12 +447,9 @@ def scenario_parameters(scenario: 'Scenario | str | Path | None', names: Sequenc
     return {'robot': robot_of_joints(names)}
 
 
-def render_bag(bag: str | Path, output: str | Path, scenario: 'Scenario | str | Path | None'
-               = None, at: float | None = None, width: int = WIDTH, height: int = HEIGHT,
-               fps: float = FPS) -> VideoReport:
-    """Render the run in ``bag`` to ``output`` (.mp4, .gif, or .png: one still at sim time
-    ``at``, default the last sample); ``scenario`` (a Scenario or its parameter file) gives
-    the robot's edits and the environment. Chooses the OpenGL backend (``select_gl``)."""
+def check_output(output: str | Path, width: int = WIDTH, height: int = HEIGHT) -> str:
+    """Refuse a size or a format that cannot be written (ConfigError), an MP4 without
+    imageio-ffmpeg (VideoUnavailable) -- before anything runs; the output's suffix."""
     output = Path(output)
     suffix = output.suffix.lower()
     if not (16 <= width <= 4096 and 16 <= height <= 4096 and width % 2 == height % 2 == 0):
@@ -462,6 +459,16 @@ def render_bag(bag: str | Path, output: str | Path, scenario: 'Scenario | str | 
         raise ConfigError(f'--output {output}: the name must end in one of {", ".join(FORMATS)}')
     if suffix == '.mp4':
         _need_ffmpeg()
+    return suffix
+
+
+def render_bag(bag: str | Path, output: str | Path, scenario: 'Scenario | str | Path | None'
+               = None, at: float | None = None, width: int = WIDTH, height: int = HEIGHT,
+               fps: float = FPS) -> VideoReport:
+    """Render the run in ``bag`` to ``output`` (.mp4, .gif, or .png: one still at sim time
+    ``at``, default the last sample); ``scenario`` (a Scenario or its parameter file) gives
+    the robot's edits and the environment. Chooses the OpenGL backend (``select_gl``)."""
+    check_output(output, width, height)
     backend = select_gl()
     from robot_control import messages as msgs
     from robot_control.errors import BagError
@@ -469,6 +476,27 @@ def render_bag(bag: str | Path, output: str | Path, scenario: 'Scenario | str | 
     if positions is None:
         raise BagError(f'{bag}: no {msgs.TOPIC_JOINT_STATES} to draw the robot from; the bag '
                        f'holds {", ".join(sorted(counts)) or "no messages"}')
+    return render_tracks(positions, wrench, output, scenario, at, width, height, fps, backend)
+
+
+def tracks_of_log(log: Any) -> tuple[Track, Track | None]:
+    """The joint-state positions and the wrench of an embedded run's log (RunLog), as
+    ``read_tracks`` gives them from its bag: ``robot-control run --video`` needs no bag."""
+    time = np.asarray(log.time, dtype=float)
+    positions = Track(tuple(log.names), time, np.asarray(log.position, dtype=float))
+    wrench = Track(('fx', 'fy', 'fz', 'tx', 'ty', 'tz'), time,
+                   np.asarray(log.wrench, dtype=float)) if log.wrench else None
+    return positions, wrench
+
+
+def render_tracks(positions: Track, wrench: Track | None, output: str | Path,
+                  scenario: 'Scenario | str | Path | None' = None, at: float | None = None,
+                  width: int = WIDTH, height: int = HEIGHT, fps: float = FPS,
+                  backend: str | None = None) -> VideoReport:
+    """``render_bag`` from the tracks themselves (a bag's, or a run's: ``tracks_of_log``)."""
+    output = Path(output)
+    suffix = check_output(output, width, height)
+    backend = backend or select_gl()
     scene = Scene(scenario_parameters(scenario, positions.names), width, height)
     try:
         scene.bind(positions.names)

@@ -84,6 +84,24 @@ def test_a_still_shows_the_wrench_arrow_at_the_wall(backend, wall_bag, tmp_path)
     assert red.mean() > 1e-4  # the arrow of the force on the wall
 
 
+def test_run_video_renders_the_run_it_ran_without_a_bag(backend, wall_bag, tmp_path):
+    """``robot-control run --video``: the frames of the run's own log are the frames
+    ``robot-control video`` draws from the same run's bag."""
+    import imageio.v2 as imageio
+    environment = dict(os.environ, MUJOCO_GL=backend)
+    ran = tmp_path / 'ran.gif'
+    result = subprocess.run([sys.executable, '-m', 'robot_control.cli', 'run', str(WALL),
+                             '--duration', '0.3', '--video', str(ran)], capture_output=True,
+                            text=True, env=environment)
+    assert result.returncode == 0, result.stderr
+    assert 'video: ' in result.stdout and '9 frames of two_link_arm' in result.stdout
+    from_bag = tmp_path / 'bag.gif'
+    assert video(wall_bag, '-o', from_bag, '--params', WALL, gl=backend).returncode == 0
+    ours, theirs = (np.array(imageio.mimread(str(p))) for p in (ran, from_bag))
+    assert ours.shape == theirs.shape and ours.shape[0] == 9
+    assert np.array_equal(ours, theirs)
+
+
 def test_without_opengl_one_line_says_what_to_install(wall_bag, tmp_path):
     if os.environ.get('DISPLAY'):
         pytest.skip('a display is present: GLFW may render')
