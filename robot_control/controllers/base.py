@@ -14,6 +14,7 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
+from robot_control.controllers.inputs import LawInput
 from robot_control.errors import ConfigError
 from robot_control.model import RobotDescription
 from robot_control.params import ParamTable
@@ -56,6 +57,10 @@ class Controller(ABC):
     # s over which a law that resumes (after a stop, or started late) joins its reference
     # from the present state (``resume``)
     RESUME_SECONDS: ClassVar[float] = 0.5
+    # the topics and services the law takes beyond its measurement and reference, wired by
+    # the generic node (robot_control.controllers.inputs); what ~/reset says it keeps
+    INPUTS: ClassVar[tuple[LawInput, ...]] = ()
+    RESET_KEEPS: ClassVar[str] = ''
     # s over which the voltage difference at a switch fades out (``bumpless_start``): short,
     # since the difference acts on the robot as a disturbance while it lasts (measured, PID
     # to computed torque mid-move on the two-link arm: 2.6 mrad of error with 0.5 s, 0.4 mrad
@@ -126,6 +131,16 @@ class Controller(ABC):
 
     def on_gains_changed(self, old: Mapping[str, Any], new: Mapping[str, Any]) -> None:
         """Hook to keep the output continuous across a gain change (bumpless transfer)."""
+
+    def parameter_updates(self) -> dict[str, Any]:
+        """Parameters the law changed itself (a tare's bias), taken once: the node sets
+        them, so ``ros2 param get`` shows them and a restart can be given them back."""
+        return {}
+
+    @property
+    def warning(self) -> str:
+        """What the law wants a person to know (a refused tare: WARN in its status)."""
+        return ''
 
     def reference(self, time: float) -> ReferenceSample:
         """The built-in reference signal at ``time``."""

@@ -37,6 +37,7 @@ import scipy.linalg.lapack
 
 from robot_control.analysis import multivariable as theory
 from robot_control.analysis.sampled import sampled_pid_loop
+from robot_control.controllers.inputs import ServiceInput, TopicInput
 from robot_control.controllers.multivariable import MODEL_PARAMETERS, ModelBasedController
 from robot_control.errors import ConfigError, GainError
 from robot_control.force_sensing import WrenchFilter
@@ -115,12 +116,30 @@ def admittance_transition(mass: np.ndarray, damping: np.ndarray, stiffness: np.n
     return np.array(phis), np.array(gammas)
 
 
+def target_wrench_parameters(message: Any) -> dict[str, Any]:
+    """``~/target_wrench`` (geometry_msgs/WrenchStamped) as the parameter ``force.target``:
+    F_d on the compliance frame's axes; another frame_id is refused (ValueError)."""
+    frame = message.header.frame_id
+    if frame not in ('', 'world', 'compliance'):
+        raise ValueError(f"frame_id {frame!r}: give F_d in the compliance frame ('' or "
+                         "'compliance')")
+    f, n = message.wrench.force, message.wrench.torque
+    return {'force.target': [float(v) for v in (f.x, f.y, f.z, n.x, n.y, n.z)]}
+
+
 class ImpedanceController(ModelBasedController):
     """Impedance, admittance, hybrid impedance and hybrid force/position control (§6-7)."""
 
     NODE_NAME = 'impedance_controller'
     # the admittance offset (d, d') and the force integral: held while the drives override
     INTEGRATED = ('offset', 'force_integral')
+    INPUTS = (
+        ServiceInput('~/tare', 'tare', 'F/T zeroed at the tick after t={t:.6f} s',
+                     'zero the F/T reading at the next tick (its bias becomes wrench.offset)'),
+        TopicInput('~/target_wrench', 'geometry_msgs/msg/WrenchStamped',
+                   target_wrench_parameters, 'F_d (force.target) on the compliance axes'),
+    )
+    RESET_KEEPS = '; the tare (wrench.offset) is kept'
     PARAMETERS = table([
         *IMPEDANCE_PARAMETERS,
         ParamSpec('allow_unstable', False, '', 'accept gains the checks refuse'),
@@ -236,6 +255,19 @@ class ImpedanceController(ModelBasedController):
     def tare(self) -> None:
         """Zero the F/T reading at the next tick (its bias is ``tared`` after that tick)."""
         self.sensor.tare()
+
+    def parameter_updates(self) -> dict[str, Any]:
+        """A tare's bias, once: ``wrench.offset`` (``param get`` shows it, and it can be
+        given back to a restarted node)."""
+        if self.tared is None:
+            return {}
+        bias, self.tared = self.tared, None
+        return {'wrench.offset': [float(v) for v in bias]}
+
+    @property
+    def warning(self) -> str:
+        """Why tare_at_start did not tare ('' when it did)."""
+        return self.tare_refused
 
     def _tare_at_start(self, reading: np.ndarray) -> None:
         """The first tick: tare, unless an offset is given or the reading says contact."""

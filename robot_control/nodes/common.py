@@ -206,6 +206,13 @@ def fill(message: Any, values: Mapping[str, Any]) -> Any:
     return message
 
 
+def message_type(name: str) -> type:
+    """'geometry_msgs/msg/WrenchStamped' -> the rclpy message class."""
+    package, kind, type_name = name.split('/')
+    module = __import__(f'{package}.{kind}', fromlist=[type_name])
+    return getattr(module, type_name)
+
+
 def _message_class(field_type: str) -> type:
     """'sequence<trajectory_msgs/JointTrajectoryPoint>' -> the class."""
     inner = field_type[field_type.index('<') + 1:field_type.rindex('>')].split(',')[0]

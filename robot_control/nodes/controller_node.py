@@ -35,12 +35,13 @@ from trajectory_msgs.msg import JointTrajectory
 from robot_control import messages as msgs
 from robot_control import wire
 from robot_control.controllers.base import Controller
+from robot_control.controllers.inputs import ServiceInput, TopicInput
 from robot_control.errors import ConfigError, GainError
 from robot_control.model import RobotDescription, description_from_json
 from robot_control.nodes.common import (COMMANDS, DISCOVERY_SETTLE, LATEST, PUBLISHED,
-                                        Diagnostics,
-                                        QUIET_PUBLISHER, QUIET_SUBSCRIPTION, STREAM, changes_of,
-                                        declare_table, node_names, spin_node, validating)
+                                        Diagnostics, QUIET_PUBLISHER, QUIET_SUBSCRIPTION,
+                                        STREAM, changes_of, declare_table, message_type,
+                                        node_names, spin_node, validating)
 from robot_control.signals import ReferenceSample
 from robot_control.task_space import quaternion_matrix
 from robot_control.ticks import TickAssembler
@@ -82,7 +83,7 @@ class ControllerNode(Node):
         self.create_subscription(JointTrajectory, '~/reference', self._on_reference, STREAM)
         self.create_subscription(PoseStamped, '~/target_pose', self._on_target_pose, STREAM)
         self.tick_subscriptions: list[Any] = []  # spin_node's TickLoop waits on these
-        self._tare_said = ''
+        self._warning_said = ''
         self.plant_names: set[str] = set()  # the node(s) that published /robot_description
         self.foreign: dict[str, int] = {}  # measurements not from the plant, per topic
         self.refused_inputs: dict[str, int] = {}  # external inputs refused, per topic
@@ -96,10 +97,15 @@ class ControllerNode(Node):
         self.create_service(SetBool, '~/activate', self._activate)
         self.drives = ''  # 'active' or 'standby' once sim_bridge said so
         self.not_controlling = ''  # why the parameters were refused for the robot
-        if hasattr(controller_class, 'tare'):  # the force laws: zero the F/T, set F_d
-            self.create_service(Trigger, '~/tare', self._tare)
-            self.create_subscription(WrenchStamped, '~/target_wrench', self._on_target_wrench,
-                                     STREAM)
+        for spec in controller_class.INPUTS:  # what the law takes beyond its measurement
+            if isinstance(spec, ServiceInput):
+                self.create_service(Trigger, spec.name,
+                                    lambda request, response, spec=spec:
+                                    self._law_service(spec, response))
+            else:
+                self.create_subscription(message_type(spec.msgtype), spec.name,
+                                         lambda message, spec=spec:
+                                         self._law_topic(spec, message), STREAM)
         self.get_logger().info('waiting for /robot_description from sim_bridge')
 
     # -- parameters ----------------------------------------------------------------------
@@ -138,8 +144,7 @@ class ControllerNode(Node):
         response.success = True
         response.message = (f'{self.get_name()} reset at t={(self.last_stamp or 0) * 1e-9:.6f} '
                             's: integrators, filters and estimates; the law starts again from '
-                            'the present state' + ('; the tare (wrench.offset) is kept' if
-                                                   hasattr(self.controller, 'tare') else ''))
+                            'the present state' + self.controller.RESET_KEEPS)
         self.get_logger().info(response.message)
         return response
 
@@ -166,45 +171,44 @@ class ControllerNode(Node):
         self._publish_status()
         return response
 
-    def _tare(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        """Zero the F/T reading at the next tick (its bias is the reading then)."""
+    def _law_service(self, spec: ServiceInput, response: Trigger.Response
+                     ) -> Trigger.Response:
+        """A service the law declared (Controller.INPUTS): its method, at the next tick."""
         if self.controller is None:
             response.success, response.message = False, 'not controlling yet'
             return response
-        getattr(self.controller, 'tare')()
+        getattr(self.controller, spec.method)()
         response.success = True
-        response.message = f'F/T zeroed at the tick after t={(self.last_stamp or 0) * 1e-9:.6f} s'
+        response.message = spec.answer.format(t=(self.last_stamp or 0) * 1e-9)
         self.get_logger().info(response.message)
         return response
 
-    def _after_tare(self, controller: Any) -> None:
-        """A tare happened (its bias becomes ``wrench.offset``, so ``param get`` shows it and
-        it can be given back), or tare_at_start refused to tare in contact (WARN)."""
-        bias, controller.tared = controller.tared, None
-        if bias is not None:
-            result = self.set_parameters([Parameter('wrench.offset',
-                                                    Parameter.Type.DOUBLE_ARRAY,
-                                                    [float(v) for v in bias])])[0]
-            if not result.successful:
-                self.get_logger().error(f'the tare could not be kept: {result.reason}')
-        self._tare_said = controller.tare_refused
-        if self._tare_said:
-            self.get_logger().warn(self._tare_said)
-        self._publish_status()
-
-    def _on_target_wrench(self, message: WrenchStamped) -> None:
-        """F_d through the parameter ``force.target`` (validated like any set, and what
-        ``ros2 param get`` shows); the compliance frame's axes."""
-        f, n = message.wrench.force, message.wrench.torque
-        target = [float(v) for v in (f.x, f.y, f.z, n.x, n.y, n.z)]
-        if message.header.frame_id not in WORLD_FRAMES + ('compliance',):
-            self._refuse_input('~/target_wrench', f'frame_id {message.header.frame_id!r}: '
-                               "give F_d in the compliance frame ('' or 'compliance')")
+    def _law_topic(self, spec: TopicInput, message: Any) -> None:
+        """A topic the law declared: its message as parameter changes, validated like any set
+        (refused: counted, WARN)."""
+        try:
+            changes = spec.to_parameters(message)
+        except ValueError as error:
+            self._refuse_input(spec.name, str(error))
             return
-        result = self.set_parameters([Parameter('force.target', Parameter.Type.DOUBLE_ARRAY,
-                                                 target)])[0]
-        if not result.successful:
-            self._refuse_input('~/target_wrench', result.reason)
+        result = self.set_parameters([Parameter(k, value=v) for k, v in changes.items()])
+        refused = [r.reason for r in result if not r.successful]
+        if refused:
+            self._refuse_input(spec.name, refused[0])
+
+    def _after_law_updates(self, controller: Controller, changes: dict[str, Any]) -> None:
+        """Parameters the law changed itself (a tare: ``wrench.offset``, so ``param get``
+        shows it and it can be given back), or a new warning (a refused tare: WARN)."""
+        if changes:
+            result = self.set_parameters([Parameter(k, value=v) for k, v in changes.items()])
+            for r in result:
+                if not r.successful:
+                    self.get_logger().error(f'{", ".join(changes)} could not be kept: '
+                                            f'{r.reason}')
+        self._warning_said = controller.warning
+        if self._warning_said:
+            self.get_logger().warn(self._warning_said)
+        self._publish_status()
 
     def _publish_status(self) -> None:
         """~/status: running or not, measurement faults, and the values the law runs with
@@ -219,7 +223,7 @@ class ControllerNode(Node):
                   'fault': controller.fault if controller else '',
                   'drives': self.drives,
                   'switches': str(controller.switches if controller else 0)}
-        warning = getattr(controller, 'tare_refused', '') if controller else ''
+        warning = controller.warning if controller else ''
         fields |= {'frozen_ticks': str(controller.frozen_ticks if controller else 0),
                    'resumes': str(controller.resumes if controller else 0),
                    'refused_inputs': ', '.join(f'{k}: {v}' for k, v in
@@ -440,9 +444,9 @@ class ControllerNode(Node):
                                       'contested (a part of it came twice, different)')
         else:
             command = controller.step(measurement, reference, dt)
-        if getattr(controller, 'tared', None) is not None or \
-                getattr(controller, 'tare_refused', '') != self._tare_said:
-            self._after_tare(controller)
+        changes = controller.parameter_updates()
+        if changes or controller.warning != self._warning_said:
+            self._after_law_updates(controller, changes)
         mode = controller.fault.rsplit(': ', 1)[-1] if controller.fault else ''
         if mode != self._fault:  # held, zero volts, or fine again: said once each
             if mode:
