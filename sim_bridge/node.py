@@ -435,6 +435,7 @@ class SimBridgeNode(ControllerSwitching, Node):
             self.plant.reset()
             self.supervisor.reset()
             self.gate.reset()  # no owner, and no answer from before the reset counts
+            self.reset_switching()  # (a switching scenario: its first owner, its schedule)
             self.answer_ready = False
             if self.started or self.mode == 'realtime':
                 self._publish_measurement()

@@ -69,8 +69,9 @@ class ControllerSwitching:
 
     def _init_switching(self, values: dict[str, Any]) -> None:
         self.switch_schedule: list[Switch] = list(schedule(values, 'sim_bridge'))
+        self._first_schedule = tuple(self.switch_schedule)
         first = values['active_controller']
-        self.gate.assigned = node_name(first) if first else ''
+        self.gate.assigned = self._first_owner = node_name(first) if first else ''
         self.gate.expected = {s.to for s in self.switch_schedule} | (
             {self.gate.assigned} if self.switch_schedule else set())
         self.switching: _Switching | None = None
@@ -88,6 +89,18 @@ class ControllerSwitching:
         self.create_service(SetParametersAtomically, '~/switch_controller',
                             self._switch_service, callback_group=ReentrantCallbackGroup())
         self.create_timer(0.1, self.watch_switch)
+
+    def reset_switching(self) -> None:
+        """A simulation reset (caller holds the lock): a switch under way is dropped; a
+        switching scenario starts again -- its first owner assigned, its schedule whole."""
+        self.switch_held = False  # (the reset offers its own first measurement)
+        self._cancel_switch('the simulation was reset')
+        if not self._first_schedule:
+            return
+        self.switch_schedule = list(self._first_schedule)
+        if self.gate.assigned != self._first_owner:
+            self.gate.hand_to(self._first_owner)
+            self.set_parameters([Parameter('active_controller', value=self._first_owner)])
 
     # -- what may be switched to ---------------------------------------------------------
     def _on_diagnostics(self, message: DiagnosticArray) -> None:
