@@ -175,7 +175,7 @@ class SimBridgeNode(ControllerSwitching, Node):
         """Lockstep: step if the answer is in, and neither a pause nor a recorder holds the
         step (caller holds the lock)."""
         if self.answer_ready and not self.paused and self.recorders.holding(
-                msgs.nanoseconds(self.plant.time)) is None:
+                msgs.nanoseconds(self.plant.time)) is None and not self.standby_lags():
             self._advance()
 
     # -- commands ------------------------------------------------------------------------
@@ -193,6 +193,8 @@ class SimBridgeNode(ControllerSwitching, Node):
             if verdict.action != ANSWER:
                 if self.switching is not None:  # (the incoming's answer, on standby)
                     self.progress_switch()
+                if verdict.reason == 'standby' and self.mode == 'lockstep':
+                    self._go_on()  # (the step may have waited for this answer)
                 return
             try:
                 self.plant.command(self._in_motor_order(message))
@@ -350,7 +352,8 @@ class SimBridgeNode(ControllerSwitching, Node):
                     self.clock_pub.publish(wire.clock_bytes(msgs.nanoseconds(self.plant.time)))
                     self.supervisor.waiting_for_controller(time.monotonic(), self.get_logger())
                 return
-            waiting = self.gate.waiting and not self.paused
+            waiting = (self.gate.waiting or self.answer_ready and self.standby_lags()) \
+                and not self.paused
             now = time.monotonic()
             self.supervisor.check_waiting(now, self.plant.time, waiting, self.get_logger())
             if waiting and self.supervisor.waited(now) > REOFFER_AFTER:

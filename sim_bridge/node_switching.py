@@ -89,6 +89,21 @@ class ControllerSwitching:
         self.create_service(SetParametersAtomically, '~/switch_controller',
                             self._switch_service, callback_group=ReentrantCallbackGroup())
         self.create_timer(0.1, self.watch_switch)
+        # lockstep: the controllers on standby that the graph waits for at every tick
+        self.standby_waited: set[str] = set(self.gate.expected)
+
+    def standby_lags(self) -> bool:
+        """Lockstep with controllers on standby (a switching scenario, or one switched out):
+        one of them has not answered the last measurement yet. The step waits for it, so each
+        law sees every tick, as the embedded runner steps them -- what a law filters or
+        re-anchors on standby is then the same in both, and so is its start when switched
+        in. A standby node that leaves the graph is not waited for (``watch_switch``)."""
+        answered = self.gate.answered_ns
+        if answered is None or self.mode != 'lockstep':
+            return False
+        heard, owner = self.gate.heard, self.gate.owner
+        return any(heard.get(name, -1) < answered for name in self.standby_waited
+                   if name != owner)
 
     def reset_switching(self) -> None:
         """A simulation reset (caller holds the lock): a switch under way is dropped; a
@@ -202,6 +217,8 @@ class ControllerSwitching:
     def _complete_switch(self, switching: _Switching) -> None:
         left = self.gate.hand_to(switching.to)
         self.gate.expected.add(switching.to)
+        if left:
+            self.standby_waited.add(left)
         self.switching = None
         self.switches_done += 1
         # the first tick of the incoming law: the measurement held back, else the next one
@@ -237,8 +254,17 @@ class ControllerSwitching:
             self._publish_measurement()
 
     def watch_switch(self) -> None:
-        """A timer's check: go on with a switch whose incoming service was not known yet;
-        refuse one that waited too long for the incoming node (nothing changes)."""
+        """A timer's check: the standby nodes still in the graph (waited for); go on with a
+        switch whose incoming service was not known yet; refuse one that waited too long for
+        the incoming node (nothing changes)."""
+        if self.gate.expected:
+            live = node_names(self.get_publishers_info_by_topic(
+                self.resolve_topic_name('motor_voltage')))
+            with self.lock:
+                waited = self.gate.expected & live
+                if waited != self.standby_waited:
+                    self.standby_waited = waited
+                    self._go_on()  # (one that left is no longer waited for)
         with self.lock:
             switching = self.switching
             if switching is None or switching.confirmed:

@@ -67,7 +67,8 @@ def test_scheduled_switches_equal_the_embedded_run_and_bad_switches_change_nothi
         mine = {round(stamp_of(m) * 1e9): list(m.effort) for m in commands.messages
                 if m.header.frame_id == name}
         ticks = sorted(t for t in mine if t <= round(held * 1e9))
-        assert ticks[0] == 0 and len(ticks) == len(expected[name]), name
+        missing = sorted(set(range(0, last + 1, 1_000_000)) - set(ticks))
+        assert not missing, f'{name}: no answer seen to t = {[t * 1e-9 for t in missing]}'
         got = np.array([mine[t] for t in ticks])
         assert np.abs(got - expected[name]).max() <= 1e-12, name
     # the voltage the drives applied: the owner's answer of the tick before
