@@ -246,6 +246,11 @@ class InverseDynamics(ModelBasedController):
         task: TaskTarget | None = getattr(self, 'task', None)
         return task.singularity_warning if task is not None else ''
 
+    @property
+    def warning(self) -> str:
+        """What a person should know (WARN in the node's status): the singularity warning."""
+        return self.singularity_warning
+
 
 class RobustInverseDynamics(ModelBasedController):
     """Robust inverse dynamics (§5.5): a_q = q_d'' - K_0 q~ - K_1 q~' + delta_a, delta_a of
