@@ -5,13 +5,19 @@ to the joint armature -- MuJoCo adds it to M through the actuator gear, so both 
 the same mass matrix. Also B of eq 55 from the motors and the joints, the tool frame's pose,
 Jacobian J(q) and J_dot q_dot (eq 60), and a model made wrong on purpose (a payload at the tool,
 scaled link masses) to show robustness against the true plant.
+
+A process keeps the Pinocchio models it built, per MJCF text (``functools.lru_cache``): a
+study's worker building the same robot run after run parses it once; each RigidBodyDynamics
+gets its own copy (``pinocchio.Model``'s copy: its gravity and armature are set on it).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import tempfile
 import xml.etree.ElementTree as ElementTree
+from typing import Any
 
 import numpy as np
 
@@ -59,6 +65,28 @@ def _import_pinocchio():
     return pinocchio
 
 
+MODEL_CACHE_SIZE = 32  # MJCF texts whose Pinocchio model a process keeps
+
+
+@functools.lru_cache(maxsize=MODEL_CACHE_SIZE)
+def _built(mjcf: str) -> Any:
+    """Pinocchio's model of an MJCF text (parsed from a temporary file, once per text; never
+    handed out: RigidBodyDynamics copies it)."""
+    pin = _import_pinocchio()
+    with tempfile.NamedTemporaryFile('w', suffix='.xml', delete=False) as handle:
+        handle.write(mjcf)
+        path = handle.name
+    try:
+        return pin.buildModelFromMJCF(path)
+    finally:
+        os.unlink(path)
+
+
+def model_cache_info() -> Any:
+    """Hits and misses of the Pinocchio model cache."""
+    return _built.cache_info()
+
+
 class RigidBodyDynamics:
     """Pinocchio model of a robot description; joint order = robot.measured/joint order."""
 
@@ -69,13 +97,7 @@ class RigidBodyDynamics:
         pin = _import_pinocchio()
         self._pin = pin
         self.robot = robot
-        with tempfile.NamedTemporaryFile('w', suffix='.xml', delete=False) as handle:
-            handle.write(edited_mjcf(robot.mjcf, payload_error, mass_scale))
-            path = handle.name
-        try:
-            self.model = pin.buildModelFromMJCF(path)
-        finally:
-            os.unlink(path)
+        self.model = pin.Model(_built(edited_mjcf(robot.mjcf, payload_error, mass_scale)))
         self.model.gravity.linear = np.asarray(robot.gravity, dtype=float)
         armature = self.model.armature.copy()
         for joint, inertia in robot.reflected_rotor_inertia.items():

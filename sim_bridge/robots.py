@@ -5,10 +5,18 @@ gear ratio, voltage limit, Coulomb friction, flexible-joint spring), compiles it
 returns, beside the model, a ``RobotDescription``: plain data (the final MJCF text, joint names,
 motor parameters, the reflected rotor inertia per joint) that the controller side -- which must
 not import MuJoCo -- hands to Pinocchio. Both engines therefore read the same MJCF.
+
+A process keeps the models it compiled (``functools.lru_cache``, per robot and the overrides
+that shape it): a study's worker, which builds the same robot for run after run, compiles it
+once and hands each plant its own copy (``MjModel`` copy: the plant sets its time step and
+flags on it). A caller's ``edit`` is code, not data: a build with one is never cached.
 """
 
 from __future__ import annotations
 
+import copy
+import functools
+import json
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -52,14 +60,47 @@ def _per_motor(name: str, values: list[float], n: int) -> list[float]:
     return values
 
 
+# the overrides build_robot and describe read: the key of a compiled model (test_study_models
+# checks that the two functions read no other)
+BUILD_KEYS = ('gravity', 'payload', 'gear_ratio', 'coulomb_friction', 'motor_viscous_friction',
+              'voltage_limit', 'flexible.stiffness', 'flexible.damping', 'flexible.backlash',
+              'current_limit', 'control_period')
+MODEL_CACHE_SIZE = 32  # robots x override sets a process keeps compiled
+
+
 def build_robot(name: str, overrides: Mapping[str, Any] | None = None,
                 edit: Callable[[mujoco.MjSpec], None] | None = None
                 ) -> tuple[mujoco.MjModel, RobotDescription]:
     """Compile robot ``name`` with scenario ``overrides`` (sim_bridge parameter names).
 
     ``edit`` may change the spec further before compiling (tests use it to zero a damping).
+    Without one the compiled model is kept (see the module's docstring): the caller gets a
+    copy of its own and the shared description (frozen data).
     """
-    overrides = dict(overrides or {})
+    if edit is not None:
+        return _compile(name, dict(overrides or {}), edit)
+    given = dict(overrides or {})
+    key = json.dumps({k: given[k] for k in BUILD_KEYS if k in given}, sort_keys=True,
+                     default=repr)
+    model, description = _compiled(name, key)
+    return copy.copy(model), description
+
+
+@functools.lru_cache(maxsize=MODEL_CACHE_SIZE)
+def _compiled(name: str, key: str) -> tuple[mujoco.MjModel, RobotDescription]:
+    """The model of ``name`` with the overrides ``key`` (JSON of the BUILD_KEYS given)."""
+    return _compile(name, json.loads(key), None)
+
+
+def model_cache_info() -> Any:
+    """Hits and misses of the compiled-model cache (``functools`` cache_info)."""
+    return _compiled.cache_info()
+
+
+def _compile(name: str, overrides: dict[str, Any],
+             edit: Callable[[mujoco.MjSpec], None] | None) -> tuple[mujoco.MjModel,
+                                                                    RobotDescription]:
+    """build_robot's work: the spec loaded, edited, compiled and described."""
     spec = mujoco.MjSpec.from_file(str(robot_path(name)))
     if not overrides.get('gravity', True):
         spec.option.gravity = [0.0, 0.0, 0.0]

@@ -1,7 +1,9 @@
 """Running a study: one embedded lockstep run per Task, on a process pool or a Ray cluster.
 
 ``execute`` is the unit of work every engine calls, in a worker that stays alive for the
-whole study (the imports, the scenario files read once): the run, its metrics, its row. The
+whole study (the imports, the scenario files read once, the MuJoCo and Pinocchio models of each
+robot built once: ``sim_bridge.robots`` and ``robot_control.dynamics`` keep them per process):
+the run, its metrics, its row. The
 row depends only on the Task, never on the worker or the engine, so one study gives the same
 rows (bit-identical metrics) with 1 or N workers, on the pool or on Ray.
 
@@ -91,6 +93,8 @@ def execute(task: Task) -> dict[str, Any]:
                                    task.options)
         try:
             row.update(metrics.compute(runrecord, task.metrics))
+            if task.traces:
+                row.update(metrics.traces(runrecord, task.traces, task.trace_points))
         except Exception:
             if not log.fault:
                 raise
@@ -99,6 +103,15 @@ def execute(task: Task) -> dict[str, Any]:
         row.update(outcome='failed', reason=f'{type(error).__name__}: {error}')
     row['wall_time'] = time.perf_counter() - start
     return row
+
+
+def worker_cache_info() -> dict[str, tuple[int, int]]:
+    """(hits, misses) of this process's model caches: the compiled MuJoCo models and the
+    Pinocchio models it keeps per robot (a worker builds each once; tests ask a worker)."""
+    from robot_control.dynamics import model_cache_info as pinocchio_info
+    from sim_bridge.robots import model_cache_info as mujoco_info
+    return {name: (info.hits, info.misses) for name, info in
+            (('mujoco', mujoco_info()), ('pinocchio', pinocchio_info()))}
 
 
 def _warm() -> None:
