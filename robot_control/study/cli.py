@@ -3,7 +3,7 @@
     robot-control study STUDY.yaml --out RESULTS.parquet [--engine pool|ray] [--workers N]
                         [--address HOST:PORT] [--resume | --force]
     robot-control study show RESULTS.parquet [--metric NAME ...]
-    robot-control study plot RESULTS.parquet -o FILE.png [--metric NAME]
+    robot-control study plot RESULTS.parquet -o FILE.png [--metric NAME | --trace SIGNAL]
 """
 
 from __future__ import annotations
@@ -121,6 +121,8 @@ def _plot(argv: Sequence[str]) -> int:
     p.add_argument('results')
     p.add_argument('-o', '--output', required=True, help='the picture (.png, .pdf, .svg)')
     p.add_argument('--metric', help='the metric to draw (default: the first)')
+    p.add_argument('--trace', metavar='SIGNAL', help='draw the quantile bands over time of '
+                   'this traced signal (a study with traces:) instead')
     args = p.parse_args(argv)
     from robot_control.cli import PLOT_FORMATS, _writable
     output = Path(args.output)
@@ -129,7 +131,7 @@ def _plot(argv: Sequence[str]) -> int:
                           f'{", ".join(PLOT_FORMATS)}')
     _writable(output, 'output')
     from robot_control.study.plots import plot_results
-    print(f'plot: {plot_results(args.results, output, args.metric).resolve()}')
+    print(f'plot: {plot_results(args.results, output, args.metric, args.trace).resolve()}')
     return 0
 
 

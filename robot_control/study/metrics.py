@@ -470,6 +470,54 @@ def estimate_error(run: RunRecord) -> Value:
     return {name: float(v) for name, v in zip(run.estimate_names, error)}
 
 
+# signals a study may keep per run, decimated (``traces:`` in the study file): name -> what
+TRACE_SIGNALS = {
+    'error': "q_d - q per joint (rad), or the tool's |x - x_d| for task-space laws (m)",
+    'position': 'measured joint angles (rad)',
+    'desired': 'reference joint angles q_d (rad)',
+    'velocity': 'measured joint speeds (rad/s)',
+    'command': 'commanded voltage per motor (V)',
+    'current': 'measured current per motor (A)',
+    'force': '|F| of the F/T sensor (N)',
+}
+TRACE_PREFIX = 'trace.'
+
+
+def _trace_signal(run: RunRecord, signal: str) -> np.ndarray | None:
+    """One signal over the window, one row per tick (None where the run has none)."""
+    if signal == 'error':
+        task = _task_error(run)
+        return run.error if task is None else task[:, None]
+    if signal == 'force':
+        force = _force(run)
+        return None if force is None else force[:, None]
+    return getattr(run, signal)
+
+
+def traces(run: RunRecord, signals: tuple[str, ...] | list[str], points: int
+           ) -> dict[str, list[float]]:
+    """The signals decimated to ``points`` samples over the window (ticks picked evenly, the
+    first and the last kept; every tick when there are fewer): columns ``trace.time`` and
+    ``trace.<signal>``, per joint ``trace.<signal>.<joint>`` on a robot of several."""
+    n = len(run.time)
+    pick = np.unique(np.round(np.linspace(0, n - 1, points)).astype(int)) if n > points \
+        else np.arange(n)
+    out = {f'{TRACE_PREFIX}time': run.time[pick].tolist()}
+    for signal in signals:
+        values = _trace_signal(run, signal)
+        if values is None or len(values) != n:
+            continue
+        values = values.reshape(n, -1)[pick]
+        if values.shape[1] == 1:
+            out[f'{TRACE_PREFIX}{signal}'] = values[:, 0].tolist()
+            continue
+        names = run.joint_names if values.shape[1] == len(run.joint_names) else \
+            tuple(str(i) for i in range(values.shape[1]))
+        for j, name in enumerate(names):
+            out[f'{TRACE_PREFIX}{signal}.{name}'] = values[:, j].tolist()
+    return out
+
+
 def columns(name: str, value: Value) -> dict[str, float | None]:
     """A metric's value as row columns (``name`` and ``name.suffix``), numbers as float."""
     if value is None or not isinstance(value, Mapping):

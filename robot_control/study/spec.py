@@ -21,6 +21,8 @@ the bare name where only one of the two declares it), and the metrics::
     metrics: [rms_error, settling_time]
     options: {force_target: 7.41}       # read by metrics (RunRecord.option)
     metric_modules: [my_metrics.py]     # user metrics (robot_control.study.metrics.metric)
+    traces: {signals: [error], points: 200}   # optional: decimated signals per run (list
+                                              # columns trace.time, trace.<signal>[.<joint>])
 
 Every value (grid points, draws, ``set``) is validated against the parameter's declaration
 (``ParamSpec.validate``: type, range, one per joint) for every scenario it applies to; a bad
@@ -52,7 +54,7 @@ from robot_control.scenario import SIM_SECTION, Scenario, load_scenario
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / 'config'
 KEYS = ('scenario', 'scenarios', 'duration', 'window', 'set', 'grid', 'random', 'replicates',
-        'seed', 'metrics', 'options', 'metric_modules', 'description')
+        'seed', 'metrics', 'options', 'metric_modules', 'description', 'traces')
 GRIDS = ('values', 'linspace', 'logspace')
 DRAWS = ('uniform', 'normal', 'loguniform')
 SCENARIO_COLUMN = 'scenario'
@@ -76,6 +78,8 @@ class Task:
     metrics: tuple[str, ...]
     options: Mapping[str, Any]
     modules: tuple[str, ...]
+    traces: tuple[str, ...] = ()  # signals kept per run (metrics.TRACE_SIGNALS), decimated to
+    trace_points: int = 0  # this many samples over the window
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,8 @@ class Study:
     scenario_hashes: Mapping[str, str]
     n_draws: int = 0
     kinds: Mapping[str, str] = field(default_factory=dict)  # column -> grid|random|categorical
+    traces: tuple[str, ...] = ()  # signals kept per run, decimated (``traces:`` in the file)
+    trace_points: int = 0
 
     @property
     def varied(self) -> tuple[str, ...]:
@@ -114,8 +120,11 @@ class Study:
 
     def measure(self) -> dict[str, Any]:
         """What the rows measure (stored with the results: a resumed study must match)."""
-        return {'metrics': list(self.metrics), 'options': dict(self.options),
-                'window': list(self.window), 'modules': list(self.modules)}
+        measure = {'metrics': list(self.metrics), 'options': dict(self.options),
+                   'window': list(self.window), 'modules': list(self.modules)}
+        if self.traces:
+            measure['traces'] = {'signals': list(self.traces), 'points': self.trace_points}
+        return measure
 
     def tasks(self) -> Iterator[Task]:
         """Every run of the plan, generated lazily in a fixed order."""
@@ -151,7 +160,8 @@ class Study:
                          sort_keys=True, default=repr)
         run_id = hashlib.sha256(key.encode()).hexdigest()[:16]
         return Task(index, run_id, str(path), label, dict(values), sim, controller, seed,
-                    self.duration, self.window, self.metrics, self.options, self.modules)
+                    self.duration, self.window, self.metrics, self.options, self.modules,
+                    self.traces, self.trace_points)
 
 
 def _error(where: str, text: str) -> ConfigError:
@@ -375,9 +385,10 @@ def study_from_document(document: Any, path: str | Path) -> Study:
     kinds = {SCENARIO_COLUMN: 'categorical'} if len(files) > 1 else {}
     kinds.update({n: 'grid' for n in grid})
     kinds.update({n: 'random' for n in draws})
+    traces, points = _traces(document.get('traces'), where)
     study = Study(path.resolve(), tuple(files), grid, draws, seeds, duration, window,
                   tuple(metric_names), dict(options), modules, fixed, targets, hashes,
-                  n_draws, kinds)
+                  n_draws, kinds, traces, points)
     _check_distinct(study, where)
     return study
 
@@ -392,6 +403,36 @@ def _check_distinct(study: Study, where: str) -> None:
             raise _error(where, f'runs {seen[task.run_id]} and {task.index} are the same run '
                                 f'({dict(task.values)}): a value is listed twice')
         seen[task.run_id] = task.index
+
+
+MAX_TRACE_POINTS = 10_000
+
+
+def _traces(body: Any, where: str) -> tuple[tuple[str, ...], int]:
+    """``traces: {signals: [...], points: N}``: which signals each row keeps, N samples."""
+    from robot_control.study.metrics import TRACE_SIGNALS
+    if body is None:
+        return (), 0
+    if not isinstance(body, Mapping) or set(body) - {'signals', 'points'}:
+        raise _error(where, 'traces: expected signals (a list) and points (a count)')
+    signals = body.get('signals')
+    if not isinstance(signals, list) or not signals or \
+            not all(isinstance(s, str) for s in signals):
+        raise _error(where, 'traces.signals: expected a non-empty list of signal names (known: '
+                            f'{", ".join(TRACE_SIGNALS)})')
+    for signal in signals:
+        if signal not in TRACE_SIGNALS:
+            close = difflib.get_close_matches(signal, list(TRACE_SIGNALS), n=1)
+            hint = f' (did you mean {close[0]}?)' if close else ''
+            raise _error(where, f'traces.signals: unknown signal {signal!r}{hint}; known: '
+                                f'{", ".join(TRACE_SIGNALS)}')
+    if len(set(signals)) != len(signals):
+        raise _error(where, 'traces.signals: a signal is named twice')
+    points = _count(body.get('points', 200), where, 'traces.points', minimum=2)
+    if points > MAX_TRACE_POINTS:
+        raise _error(where, f'traces.points {points}: at most {MAX_TRACE_POINTS} (the traces '
+                            'are for envelopes; a run of its own records every tick)')
+    return tuple(signals), points
 
 
 def _window(body: Any, duration: float, where: str) -> tuple[float, float | None]:
