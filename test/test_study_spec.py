@@ -87,6 +87,11 @@ def test_logspace_and_categorical(tmp_path):
     ({'grid': {'k_p': [0.01, 0.01]}}, 'the same run'),
     ({'grdi': {}}, "unknown key 'grdi'"),
     ({'scenario': 'nowhere.yaml'}, "scenario 'nowhere.yaml': no such file"),
+    ({'traces': {'signals': ['eror']}}, "unknown signal 'eror' (did you mean error?)"),
+    ({'traces': {'signals': []}}, 'traces.signals: expected a non-empty list'),
+    ({'traces': {'signals': ['error'], 'points': 1}}, 'traces.points: expected an integer >= 2'),
+    ({'traces': {'signals': ['error'], 'points': 10**6}}, 'at most 10000'),
+    ({'traces': {'signals': ['error'], 'every': 3}}, 'traces: expected signals'),
 ])
 def test_bad_study_files_one_line_nothing_run(tmp_path, capsys, body, message):
     assert message in refused(tmp_path, capsys, **body)
