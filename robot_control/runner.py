@@ -56,6 +56,8 @@ class RunLog:
     # answered; only the owner's is applied) and the switches made, (time, from, to)
     commands: dict[str, list[np.ndarray]] = field(default_factory=dict)
     switches: list[tuple[float, str, str]] = field(default_factory=list)
+    # fields of the law's ~/state asked for by ``run(keep_state=...)``, one copy per row
+    states: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every column as a numpy array."""
@@ -220,7 +222,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
         on_tick: Callable[[Any, Controller, int], None] | None = None,
         max_log_rows: int | None = None, trajectory: Any = None,
         controller_class: type[Controller] | None = None,
-        warn: Callable[[str], None] | None = None) -> RunLog:
+        warn: Callable[[str], None] | None = None,
+        keep_state: Sequence[str] = ()) -> RunLog:
     """Run ``duration`` seconds of sim time; ``on_tick(plant, controller, k)`` may intervene
     (a state it writes into the plant's MjData by hand: ``plant.reset_sensors()`` after it, so
     that the next measurement is checked -- the plant vouches only for states MuJoCo stepped).
@@ -236,7 +239,11 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     scenario): ``run_switching``.
 
     A target the law does not reach (``robot_control.reach``: the error stays large and stops
-    shrinking) is said once in ``log.warnings`` and, as it happens, to ``warn``."""
+    shrinking) is said once in ``log.warnings`` and, as it happens, to ``warn``.
+
+    ``keep_state``: fields of the law's ``last_state`` (those it has) the log keeps too, a copy
+    per row in ``log.states`` -- what a study's metrics read, for the cost of a copy rather
+    than a call per tick (one law: a switching scenario keeps none)."""
     if scenario.controllers or scenario.sim.get('switch.at'):
         if controller_class is not None:
             raise ConfigError('controller_class: one law replaced in a scenario of several '
@@ -265,6 +272,7 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     # while the cyclic collector's full scans walk every row the log holds: a cost per tick
     # that grew with the run (x2.7 recorded at 60 s). Off for the loop, back on after it.
     collecting = gc.isenabled()
+    kept: list[tuple[str, list[np.ndarray]]] | None = None if keep_state else []
     gc.disable()
     try:
         for k in range(ticks):
@@ -307,6 +315,13 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                     log.task_error.append(np.array(state['position_error'], dtype=float))
                 if 'force_error' in state:
                     log.force_error.append(np.array(state['force_error'], dtype=float))
+                if kept is None:  # (the fields the law's state has: known after its first step)
+                    kept = [(name, log.states.setdefault(name, [])) for name in keep_state
+                            if name in controller.last_state]
+                for name, rows in kept:
+                    value = state[name]  # (a copy: a law may update its arrays in place)
+                    rows.append(value.copy() if type(value) is np.ndarray
+                                else np.array(value, dtype=float))
             plant.step()
             log.ticks += 1
             if plant.fault:  # latched: the plant takes no more steps, the run ends here

@@ -70,8 +70,16 @@ def test_traces_are_the_run_decimated_and_drawn_as_bands(tmp_path, capsys):
     assert 'has no trace of it (traced: command, error)' in err
     assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / 'x.png').exists()
-    # show and the other plots leave the trace lists out
-    assert not any('trace.' in line for line in plots.summary(out))
+    # show: per cell (replicates pooled) the count, median, 10 and 90 % of each metric, and
+    # leaves the trace lists out
+    lines = plots.summary(out)
+    assert not any('trace.' in line for line in lines)
+    table = lines[lines.index('rms_error: median [10 %, 90 %] of the ok runs') + 4:][:2]
+    for line, k_p in zip(table, (0.003, 0.005)):
+        values = [r['rms_error'] for r in rows if r['k_p'] == k_p]
+        p10, p50, p90 = np.quantile(values, [0.1, 0.5, 0.9])
+        assert line == f'| {k_p:.4g} | 3 | {p50:.4g} | {p10:.4g} | {p90:.4g} |'
+
 
 
 def test_random_draws_get_histograms_and_ecdfs(tmp_path):

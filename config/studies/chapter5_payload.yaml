@@ -4,7 +4,8 @@
 # model knows the whole kilogram) to -1 kg (it knows none of it), 10 noise seeds each (one
 # encoder count of jitter). The notes' claim: the robust and adaptive laws hold the RMS error
 # where computed torque loses it. `robot-control study plot` draws RMS error against the
-# payload error, one line per law, with the band of the seeds.
+# payload error, one line per law, with the band of the seeds and the predicted ultimate bound
+# of the two robust laws (eq 73, eq 90); `--trace error` the error over the window per law.
 scenarios:
   - ../two_link_payload_computed_torque.yaml
   - ../two_link_payload_robust.yaml
@@ -19,3 +20,4 @@ grid:
   model.payload_error: {linspace: [-1.0, 0.0, 5]}
 replicates: 10
 metrics: [rms_error, max_error, rms_voltage, saturation, energy, estimate_error]
+traces: {signals: [error], points: 100}

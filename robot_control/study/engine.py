@@ -24,6 +24,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Iterator, TextIO
 
+import numpy as np
+
 from robot_control.errors import ConfigError, GainError
 from robot_control.study.spec import Task
 
@@ -64,21 +66,20 @@ def execute(task: Task) -> dict[str, Any]:
     from robot_control.study import metrics
     start = time.perf_counter()
     row = base_row(task)
-    collector = metrics.Collector()
-    plant: list[Any] = []
+    plant: list[Any] = []  # the plant, once its first tick began (none: never simulated)
 
     def on_tick(plant_now: Any, controller: Any, k: int) -> None:
         if k == 0:
             plant.append(plant_now)
-        collector(plant_now, controller, k)
     try:
         metrics.load_modules(task.modules)
         scenario = run_parameters(_scenario(task.scenario_path), sim=task.sim,
                                   controller=task.controller)
         try:
-            log = run(scenario, task.duration, on_tick=on_tick)
+            # the law's state fields the metrics read: kept by the runner's own loop
+            log = run(scenario, task.duration, on_tick=on_tick, keep_state=metrics.COLLECTED)
         except (GainError, ConfigError) as error:
-            if collector.ticks:
+            if plant:
                 raise
             row.update(outcome='refused', reason=str(error))  # built, refused, never run
             row['wall_time'] = time.perf_counter() - start
@@ -88,7 +89,7 @@ def execute(task: Task) -> dict[str, Any]:
         dt = float(sim.parameters['control_period'])
         if log.fault:
             row.update(outcome='diverged', reason=log.fault, diverged_at=float(sim.time))
-        states = collector.finish(log.final_state)
+        states = {name: np.asarray(rows) for name, rows in log.states.items()}
         runrecord = metrics.record(log, states, sim.description, dt, task.window,
                                    task.options)
         try:

@@ -146,6 +146,15 @@ class RunRecord:
         return self.desired - self.position
 
 
+def _rows(values: Any, n: int) -> np.ndarray:
+    """A log column (one array per tick) as an n x k float array (one concatenation: cheaper
+    than numpy reading a list of arrays; anything but 1-D rows: numpy's reading)."""
+    try:
+        return np.concatenate(values).astype(float, copy=False).reshape(n, -1)
+    except ValueError:
+        return np.asarray(values, dtype=float).reshape(n, -1)
+
+
 def record(log: Any, states: Mapping[str, np.ndarray], robot: Any, dt: float,
            window: tuple[float, float | None], options: Mapping[str, Any]) -> RunRecord:
     """A RunRecord of ``log`` (robot_control.runner.RunLog) over ``window``."""
@@ -155,14 +164,13 @@ def record(log: Any, states: Mapping[str, np.ndarray], robot: Any, dt: float,
     if end is not None:
         keep &= time <= end + 1e-12
     columns = [log.names.index(n) for n in log.joint_names]
-    position = np.asarray(log.position, dtype=float).reshape(len(time), -1)[:, columns]
-    velocity = np.asarray(log.velocity, dtype=float).reshape(len(time), -1)[:, columns]
-    desired = np.asarray(log.desired, dtype=float).reshape(len(time), -1)
     n = len(time)
+    position = _rows(log.position, n)[:, columns]
+    velocity = _rows(log.velocity, n)[:, columns]
+    desired = _rows(log.desired, n)
 
     def cut(values: Any) -> np.ndarray:
-        array = np.asarray(values, dtype=float)
-        return array.reshape(n, -1)[keep] if n else array
+        return _rows(values, n)[keep] if n else np.asarray(values, dtype=float)
 
     return RunRecord(
         time=time[keep], position=position[keep], velocity=velocity[keep],

@@ -222,9 +222,13 @@ def _line(plt: Any, rows: list[dict[str, Any]], parameter: str, name: str,
 
 
 def _geometric(centers: list[float]) -> bool:
-    """An axis better read in log: positive values spanning more than a decade."""
-    c = np.asarray(centers, dtype=float)
-    return c.size > 1 and bool(np.all(c > 0)) and c.max() > 10.0 * c.min()
+    """An axis better read in log: positive values in a geometric progression (a logspace
+    grid), or two spanning more than a decade."""
+    c = np.sort(np.asarray(centers, dtype=float))
+    if c.size < 2 or not np.all(c > 0) or c[-1] <= 10.0 * c[0]:
+        return False
+    return c.size == 2 or bool(np.allclose(np.diff(np.log(c)), np.log(c[1] / c[0]),
+                                           rtol=1e-6))
 
 
 def _edges(centers: list[float]) -> np.ndarray:
