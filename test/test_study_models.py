@@ -78,3 +78,19 @@ def test_a_cached_model_is_a_fresh_build_and_its_own_copy(name):
     assert build_robot(sim['robot'], sim)[0].opt.timestep != 0.123
     other = {'payload': 0.5} if name != 'pid_step' else {'voltage_limit': 6.0}
     assert build_robot(sim['robot'], {**sim, **other})[1] != description  # another model
+
+
+@pytest.mark.parametrize('name', ['pid_step', 'two_link_wall_impedance'])
+def test_the_runner_keeps_the_state_fields_a_collector_would(name):
+    """run(keep_state=...) gives, row for row, what a per-tick Collector gathers."""
+    from robot_control.runner import run
+    from robot_control.study.metrics import COLLECTED, Collector
+    scenario = load_scenario(CONFIG / f'{name}.yaml')
+    collector = Collector()
+    by_call = run(scenario, 0.15, on_tick=collector)
+    expected = collector.finish(by_call.final_state)
+    kept = run(scenario, 0.15, keep_state=COLLECTED)
+    assert set(kept.states) == set(expected) and expected
+    for field, rows in kept.states.items():
+        assert len(rows) == kept.ticks == 150
+        assert np.array_equal(np.asarray(rows, dtype=float), expected[field]), field
