@@ -385,10 +385,10 @@ def study_from_document(document: Any, path: str | Path) -> Study:
     kinds = {SCENARIO_COLUMN: 'categorical'} if len(files) > 1 else {}
     kinds.update({n: 'grid' for n in grid})
     kinds.update({n: 'random' for n in draws})
-    traces, points = _traces(document.get('traces'), where)
+    traces, trace_points = _traces(document.get('traces'), where)
     study = Study(path.resolve(), tuple(files), grid, draws, seeds, duration, window,
                   tuple(metric_names), dict(options), modules, fixed, targets, hashes,
-                  n_draws, kinds, traces, points)
+                  n_draws, kinds, traces, trace_points)
     _check_distinct(study, where)
     return study
 
