@@ -196,7 +196,11 @@ def _count(case: str) -> int:
 
 
 def _serve_count(case: str) -> None:
-    """The counted process: one warm-up, then the case inside one reduce call."""
+    """The counted process: one warm-up, then the case inside one reduce call. (The row goes
+    to the journal; the part the store writes every 256 rows -- or 30 s, which callgrind's
+    slowness would make every row -- is left out: 1/256 of a part's write per row.)"""
+    from robot_control.study import store as store_module
+    store_module.PART_SECONDS = float('inf')
     from robot_control.runner import run, run_parameters
     from robot_control.scenario import load_scenario
     from robot_control.study.engine import execute
