@@ -319,9 +319,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                     kept = [(name, log.states.setdefault(name, [])) for name in keep_state
                             if name in controller.last_state]
                 for name, rows in kept:
-                    value = state[name]  # (a copy: a law may update its arrays in place)
-                    rows.append(value.copy() if type(value) is np.ndarray
-                                else np.array(value, dtype=float))
+                    # (a float64 copy: a law may update its arrays in place)
+                    rows.append(np.array(state[name], dtype=float))
             plant.step()
             log.ticks += 1
             if plant.fault:  # latched: the plant takes no more steps, the run ends here

@@ -147,12 +147,9 @@ class RunRecord:
 
 
 def _rows(values: Any, n: int) -> np.ndarray:
-    """A log column (one array per tick) as an n x k float array (one concatenation: cheaper
-    than numpy reading a list of arrays; anything but 1-D rows: numpy's reading)."""
-    try:
-        return np.concatenate(values).astype(float, copy=False).reshape(n, -1)
-    except ValueError:
-        return np.asarray(values, dtype=float).reshape(n, -1)
+    """A log column (one array per tick) as an n x k float array (numpy's reading: ragged
+    rows are refused, never reshaped into something else)."""
+    return np.asarray(values, dtype=float).reshape(n, -1)
 
 
 def record(log: Any, states: Mapping[str, np.ndarray], robot: Any, dt: float,
