@@ -80,9 +80,12 @@ class _TopicCounts:
 RECORDER_PARAMETERS = table([
     ParamSpec('output', 'out/recording.mcap', '', 'bag file to write', runtime=False),
     ParamSpec('topics', ['/joint_states', '/motor_voltage', '/wrench',
-                         '/sim_bridge/applied_voltage'], '', "topics to record (the graph's "
-              'own, and /<controller>/desired|state, at once; others as they appear; every '
-              '*/desired and */state is added when discovered)', runtime=False),
+                         '/sim_bridge/applied_voltage', '/tf', '/tf_static',
+                         '/robot_description', '/sim_bridge/plant_description',
+                         '/sim_bridge/environment', '/sim_bridge/wrench_marker'], '',
+              "topics to record (the graph's own -- the scene a viewer draws included -- and "
+              '/<controller>/desired|state, at once; others as they appear; every */desired '
+              'and */state is added when discovered)', runtime=False),
     ParamSpec('chunk_size', DEFAULT_CHUNK_SIZE, 'bytes', 'MCAP chunk size: what a crash can '
               'lose at most', minimum=512, maximum=1 << 24, runtime=False),
 ])
@@ -258,14 +261,17 @@ class RawBagWriter(_FlushedWriter):
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
 
-    def add_topic(self, topic: str, msgtype: str) -> None:
-        """Declare ``topic`` (once) with its Jazzy schema."""
+    def add_topic(self, topic: str, msgtype: str, latched: bool = False) -> None:
+        """Declare ``topic`` (once) with its Jazzy schema; ``latched``: its publisher offers
+        it transient local (the channel says so, for ``ros2 bag play``)."""
+        from robot_control.bag_blocks import LATCHED_QOS
         if msgtype not in self._schemas:
             self._schemas[msgtype] = self._writer.register_schema(
                 msgtype, 'ros2msg', message_definition(msgtype).encode())
         if topic not in self._channels:
             self._channels[topic] = self._writer.register_channel(
-                topic, 'cdr', self._schemas[msgtype])
+                topic, 'cdr', self._schemas[msgtype],
+                metadata={'offered_qos_profiles': LATCHED_QOS} if latched else {})
             self._topics_written.types[topic] = msgtype
 
     def write_raw(self, topic: str, data: bytes, log_time_ns: int) -> None:

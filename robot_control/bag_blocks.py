@@ -43,6 +43,15 @@ _MESSAGE_OPCODE = 0x05
 _MESSAGE_INDEX_OPCODE = 0x07
 _MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel, sequence, log, publish
 _STAMP_SEC, _STAMP_NANOSEC = 0x3A5A5A5A, 0x3B5B5B5B
+# rosbag2's record of a publisher's QoS (its YAML, metadata version 9) for the latched topics:
+# reliable, transient local, depth 1 -- what their publishers offer, and what RViz asks of
+# /robot_description and /tf_static
+_INFINITE = '{sec: 9223372036, nsec: 854775807}'
+LATCHED_QOS = (f'- history: keep_last\n  depth: 1\n  reliability: reliable\n'
+               f'  durability: transient_local\n  deadline: {_INFINITE}\n'
+               f'  lifespan: {_INFINITE}\n  liveliness: automatic\n'
+               f'  liveliness_lease_duration: {_INFINITE}\n'
+               '  avoid_ros_namespace_conventions: false\n')
 
 
 def _marker(index: int) -> float:
@@ -55,9 +64,22 @@ def _encoder(msgtype: str) -> Callable[[Any], bytes]:
     return serialize_dynamic(msgtype, message_definition(msgtype))[msgtype]
 
 
+def cdr(msgtype: str, message: dict[str, Any]) -> bytes:
+    """The CDR bytes of one message given as a dict (for messages sent once: a latched
+    description, the static frames, the environment's markers)."""
+    return bytes(_encoder(msgtype)(message))
+
+
+class Fixed(float):
+    """A float of a message that is the same in every message of its shape (a marker's
+    colour, a float32 field): ``FixedShapeMessage`` keeps it in the template."""
+
+
 class FixedShapeMessage:
-    """The CDR bytes of one message shape: ``template`` and the offsets of the stamp and of
-    every float64 value, in the order ``values(sample)`` lists them."""
+    """The CDR bytes of one message shape: ``template``, the offsets of its stamps (one per
+    header: a TFMessage has one per transform, all set to the tick's time) and of every
+    float64 value, in the order ``values(sample)`` lists them (a ``Fixed`` float is part of
+    the template)."""
 
     def __init__(self, msgtype: str, sample: dict[str, Any]) -> None:
         self.msgtype = msgtype
@@ -71,13 +93,14 @@ class FixedShapeMessage:
                             if k == 'stamp' else mark(v)) for k, v in value.items()}
             if isinstance(value, list):
                 return [mark(v) for v in value]
-            if isinstance(value, float):
+            if isinstance(value, float) and not isinstance(value, Fixed):
                 slots[0] += 1
                 return _marker(slots[0] - 1)
             return value
         self.template = bytes(_encoder(msgtype)(mark(sample)))
         self.n_values = slots[0]
-        self.stamp_offset = self._find(struct.pack('<iI', _STAMP_SEC, _STAMP_NANOSEC))
+        self.stamp_offsets = self._find_all(struct.pack('<iI', _STAMP_SEC, _STAMP_NANOSEC))
+        self.stamp_offset = self.stamp_offsets[0]
         self.value_offsets = np.array([self._find(struct.pack('<d', _marker(i)))
                                        for i in range(self.n_values)], dtype=np.int64)
 
@@ -86,6 +109,16 @@ class FixedShapeMessage:
         if at < 0 or self.template.find(pattern, at + 1) >= 0:
             raise ValueError(f'{self.msgtype}: a value is not at one fixed place in its CDR')
         return at
+
+    def _find_all(self, pattern: bytes) -> list[int]:
+        """Every place of ``pattern`` (at least one)."""
+        found, at = [], self.template.find(pattern)
+        while at >= 0:
+            found.append(at)
+            at = self.template.find(pattern, at + len(pattern))
+        if not found:
+            raise ValueError(f'{self.msgtype}: no header stamp in its CDR')
+        return found
 
     @staticmethod
     def values(sample: Any) -> list[float]:
@@ -100,7 +133,7 @@ class FixedShapeMessage:
             elif isinstance(value, list):
                 for item in value:
                     walk(item)
-            elif isinstance(value, float):
+            elif isinstance(value, float) and not isinstance(value, Fixed):
                 out.append(value)
         walk(sample)
         return out
@@ -123,12 +156,20 @@ class TickBagWriter:
     instead); a crash of the process leaves the partial file, which ``bag.recover_bag``
     completes."""
 
-    def __init__(self, path: str | Path, topics: Sequence[TickTopic], period: float) -> None:
+    def __init__(self, path: str | Path, topics: Sequence[TickTopic], period: float,
+                 latched: Sequence[tuple[str, str, dict[str, Any]]] = ()) -> None:
+        """``latched``: (topic, message type, message) sent once -- the descriptions, the
+        static frames, the environment's markers --, written before the first tick and
+        logged at its time (their channels say transient local, as their publishers offer
+        them, so that ``ros2 bag play`` offers them so too)."""
         from mcap.data_stream import RecordBuilder
         from mcap.records import Channel, Schema
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.topics = list(topics)
+        self.latched = list(latched)
+        self._latched_sent: list[tuple[str, str, dict[str, Any]]] = []
+        self._latched_channels: list[Channel] = []
         self.closed = False
         self._file = _ChunkFlushedFile(self.path)
         self._records = RecordBuilder()
@@ -154,32 +195,35 @@ class TickBagWriter:
         from mcap.well_known import SchemaEncoding
         self._file.write(MCAP_MAGIC)
         Header(profile='ros2', library='robot_control').write(self._records)
-        for item in self.topics:
-            msgtype = item.message.msgtype
+        named = [(item.topic, item.message.msgtype, False) for item in self.topics] + \
+            [(topic, msgtype, True) for topic, msgtype, _ in self.latched]
+        for count, (topic, msgtype, latched) in enumerate(named):
             if msgtype not in self._schemas:
                 schema = Schema(id=len(self._schemas) + 1, name=msgtype,
                                 encoding=SchemaEncoding.ROS2,
                                 data=message_definition(msgtype).encode())
                 self._schemas[msgtype] = schema
                 schema.write(self._records)
-            channel = Channel(id=len(self._channels) + 1, topic=item.topic,
-                              message_encoding='cdr', schema_id=self._schemas[msgtype].id,
-                              metadata={})
-            self._channels.append(channel)
+            channel = Channel(id=count + 1, topic=topic, message_encoding='cdr',
+                              schema_id=self._schemas[msgtype].id,
+                              metadata={'offered_qos_profiles': LATCHED_QOS} if latched else {})
+            (self._latched_channels if latched else self._channels).append(channel)
             channel.write(self._records)
         self._file.write(self._records.end())
 
     def _layout(self) -> None:
         """One tick as bytes: the template of each Message record in publishing order, and
         where each variable byte goes -- first the float64 values (every topic's, in order),
-        then per message 7 uint32 words: sequence, log time, publish time (two words each),
-        stamp sec and nanosec."""
+        then per message its uint32 words: sequence, log time, publish time (two words
+        each), then sec and nanosec of each of its stamps."""
         template = bytearray()
         value_columns: list[np.ndarray] = []
         meta_columns: list[np.ndarray] = []
+        sources: list[int] = []  # per word: which of the tick's 7 words it is
+        steps: list[int] = []  # per word: added to it (the sequence: the message's place)
         self.message_offsets = []
         word = np.arange(4)
-        for channel, item in zip(self._channels, self.topics):
+        for index, (channel, item) in enumerate(zip(self._channels, self.topics)):
             message = item.message
             at = len(template)
             self.message_offsets.append(at)
@@ -189,13 +233,21 @@ class TickBagWriter:
             template += message.template
             body = at + _MESSAGE_HEADER
             value_columns += [body + offset + np.arange(8) for offset in message.value_offsets]
-            stamp = body + message.stamp_offset
             meta_columns += [at + 11 + word, at + 15 + word, at + 19 + word, at + 23 + word,
-                             at + 27 + word, stamp + word, stamp + 4 + word]
+                             at + 27 + word]
+            sources += [0, 1, 2, 3, 4]
+            steps += [index, 0, 0, 0, 0]
+            for offset in message.stamp_offsets:
+                stamp = body + offset
+                meta_columns += [stamp + word, stamp + 4 + word]
+                sources += [5, 6]
+                steps += [0, 0]
         self.tick_template = np.frombuffer(bytes(template), dtype=np.uint8)
         self.tick_size = len(template)
         self.n_values = sum(item.message.n_values for item in self.topics)
         self._columns = np.concatenate(value_columns + meta_columns).astype(np.intp)
+        self._word_sources = np.array(sources, dtype=np.intp)
+        self._word_steps = np.array(steps, dtype=np.uint32)
 
     def write_ticks(self, times_ns: np.ndarray, values: np.ndarray) -> None:
         """Append ticks: ``times_ns`` (N,) int64, ``values`` (N, n_values) float64 -- every
@@ -218,22 +270,47 @@ class TickBagWriter:
         words[:, 1:3] = words[:, 3:5] = times_ns.astype('<u8').view('<u4').reshape(n, 2)
         sec, nanosec = np.divmod(times_ns, 1_000_000_000)
         words[:, 5], words[:, 6] = sec, nanosec
-        meta = np.repeat(words[:, None, :], m, axis=1)
-        meta[:, :, 0] += np.arange(m, dtype=np.uint32)
+        meta = np.ascontiguousarray(words[:, self._word_sources])
+        meta += self._word_steps
         self._sequence += n * m
-        variable = np.concatenate([values.view(np.uint8), meta.reshape(n, 7 * m).view(np.uint8)],
-                                  axis=1)
+        variable = np.concatenate([values.view(np.uint8), meta.view(np.uint8)], axis=1)
         ticks = np.tile(self.tick_template, (n, 1))
         ticks[:, self._columns] = variable
         return ticks.tobytes()
 
     def _write_chunk(self, times_ns: np.ndarray, values: np.ndarray) -> None:
-        import lz4.frame
-        from mcap.records import Chunk, ChunkIndex
         n = len(times_ns)
         if n == 0:
             return
+        if self.latched:
+            self._write_latched(int(times_ns[0]))
         data = self._records_of(times_ns, values)
+        ticks_at = np.arange(n, dtype=np.uint64) * np.uint64(self.tick_size)
+        self._write_compressed(data, times_ns, [
+            (channel, ticks_at + np.uint64(message_at)) for channel, message_at in
+            zip(self._channels, self.message_offsets)])
+
+    def _write_latched(self, log_ns: int) -> None:
+        """The messages sent once, in a chunk of their own at ``log_ns``."""
+        from mcap.records import Message
+        from mcap.data_stream import RecordBuilder
+        records = RecordBuilder()
+        places = []
+        for channel, (_, msgtype, message) in zip(self._latched_channels, self.latched):
+            places.append((channel, np.array([records.count], dtype=np.uint64)))
+            self._sequence += 1
+            Message(channel_id=channel.id, sequence=self._sequence, log_time=log_ns,
+                    publish_time=log_ns, data=cdr(msgtype, message)).write(records)
+        self._latched_sent, self.latched = self.latched, []
+        self._write_compressed(records.end(), np.array([log_ns], dtype=np.int64), places)
+
+    def _write_compressed(self, data: bytes, times_ns: np.ndarray,
+                          places: Sequence[tuple[Any, np.ndarray]]) -> None:
+        """A chunk of Message records ``data`` (logged from ``times_ns[0]`` to
+        ``times_ns[-1]``), and its message indexes: per channel, where its messages start
+        in ``data``, one per time of ``times_ns`` (or one, at the first)."""
+        import lz4.frame
+        from mcap.records import Chunk, ChunkIndex
         compressed = lz4.frame.compress(data)
         chunk = Chunk(compression='lz4', data=compressed,
                       message_start_time=int(times_ns[0]), message_end_time=int(times_ns[-1]),
@@ -245,11 +322,11 @@ class TickBagWriter:
         index_start = self._file.tell()
         offsets = {}
         indexes = bytearray()
-        ticks_at = np.arange(n, dtype=np.uint64) * np.uint64(self.tick_size)
-        entries = np.empty((n, 2), dtype='<u8')
-        entries[:, 0] = times_ns
-        for channel, message_at in zip(self._channels, self.message_offsets):
-            entries[:, 1] = ticks_at + np.uint64(message_at)
+        for channel, starts in places:
+            n = len(starts)
+            entries = np.empty((n, 2), dtype='<u8')
+            entries[:, 0] = times_ns[:n]
+            entries[:, 1] = starts
             offsets[channel.id] = index_start + len(indexes)
             indexes += struct.pack('<BQHI', _MESSAGE_INDEX_OPCODE, 2 + 4 + 16 * n, channel.id,
                                    16 * n)
@@ -284,8 +361,13 @@ class TickBagWriter:
         from mcap.opcode import Opcode
         from mcap.records import (DataEnd, Footer, Metadata, MetadataIndex, Statistics,
                                   SummaryOffset)
-        topics = {item.topic: (item.message.msgtype, self._counts[channel.id])
-                  for item, channel in zip(self.topics, self._channels)}
+        if self.latched:  # (no tick was written)
+            self._write_latched(self._start_ns or 0)
+        named = [(item.topic, item.message.msgtype) for item in self.topics] + \
+            [(topic, msgtype) for topic, msgtype, _ in self._latched_sent]
+        channels = self._channels + self._latched_channels
+        topics = {topic: (msgtype, self._counts[channel.id])
+                  for (topic, msgtype), channel in zip(named, channels)}
         metadata = Metadata(name=ROSBAG2_METADATA, metadata=rosbag2_metadata(
             topics, self._start_ns or 0, self._end_ns))
         metadata_start = self._file.tell()
@@ -299,11 +381,11 @@ class TickBagWriter:
         groups = []
         statistics = Statistics(
             message_count=sum(self._counts.values()), schema_count=len(self._schemas),
-            channel_count=len(self._channels), attachment_count=0, metadata_count=1,
+            channel_count=len(channels), attachment_count=0, metadata_count=1,
             chunk_count=len(self._chunk_indexes), message_start_time=self._start_ns or 0,
             message_end_time=self._end_ns, channel_message_counts=dict(self._counts))
         for opcode, records in ((Opcode.SCHEMA, list(self._schemas.values())),
-                                (Opcode.CHANNEL, self._channels),
+                                (Opcode.CHANNEL, channels),
                                 (Opcode.STATISTICS, [statistics]),
                                 (Opcode.METADATA_INDEX, [metadata_index]),
                                 (Opcode.CHUNK_INDEX, self._chunk_indexes)):
@@ -335,12 +417,15 @@ class TickBagProcess:
     (``bag.recover_bag``)."""
 
     def __init__(self, path: str | Path, samples: Sequence[tuple[str, str, dict[str, Any]]],
-                 period: float) -> None:
-        """``samples``: every topic's (name, message type, first message) in writing order."""
+                 period: float, latched: Sequence[tuple[str, str, dict[str, Any]]] = ()
+                 ) -> None:
+        """``samples``: every topic's (name, message type, first message) in writing order;
+        ``latched``: the messages sent once (``TickBagWriter``)."""
         self.path = Path(path)
         self.chunk_ticks = max(1, int(round(CHUNK_SECONDS / period)))  # what it hands over
         self.closed = False
-        self._process = _WriterProcess((str(self.path.absolute()), list(samples), period))
+        self._process = _WriterProcess((str(self.path.absolute()), list(samples), period,
+                                        list(latched)))
 
     def write_rows(self, times: Sequence[float], rows: bytes) -> None:
         """Append ticks: their sim times [s] and their float64 values' bytes, row after row
@@ -611,7 +696,7 @@ def serve(ring_fd: int) -> None:
     state = None if first is None else read(header.unpack(first)[0])
     if state is None:  # the other process died before it handed the bag over
         return
-    path, samples, period = pickle.loads(state)
+    path, samples, period, latched = pickle.loads(state)
     error: OSError | None = None
 
     def failed(problem: OSError) -> None:
@@ -622,7 +707,7 @@ def serve(ring_fd: int) -> None:
     writer: TickBagWriter | None = None
     try:
         writer = TickBagWriter(path, [TickTopic(topic, FixedShapeMessage(msgtype, sample))
-                                      for topic, msgtype, sample in samples], period)
+                                      for topic, msgtype, sample in samples], period, latched)
     except OSError as problem:
         failed(problem)
 

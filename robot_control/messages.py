@@ -28,6 +28,10 @@ from robot_control.signals import Measurement, ReferenceSample
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
 JOINT_TRAJECTORY = 'trajectory_msgs/msg/JointTrajectory'
+TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
+MARKER = 'visualization_msgs/msg/Marker'
+MARKER_ARRAY = 'visualization_msgs/msg/MarkerArray'
+STRING = 'std_msgs/msg/String'
 
 TOPIC_JOINT_STATES = '/joint_states'
 TOPIC_MOTOR_VOLTAGE = '/motor_voltage'
@@ -39,6 +43,18 @@ TOPIC_APPLIED_VOLTAGE = '/sim_bridge/applied_voltage'
 # each recorder's newest joint_states stamp taken (sensor_msgs/TimeReference: header.stamp,
 # source = the recorder node): lockstep holds the graph for the slowest (recorder_lag)
 TOPIC_RECORDER_PROGRESS = '/recorder_progress'
+# What ROS tools read (DESIGN.md, the ROS conventions): the URDF on /robot_description, the
+# frames on /tf and /tf_static; our own plant description (motors, encoders, control period,
+# JSON) on sim_bridge's topic -- whoever publishes it is the plant a controller binds to
+TOPIC_ROBOT_DESCRIPTION = '/robot_description'
+TOPIC_PLANT_DESCRIPTION = '/sim_bridge/plant_description'
+TOPIC_TF = '/tf'
+TOPIC_TF_STATIC = '/tf_static'
+TOPIC_ENVIRONMENT = '/sim_bridge/environment'  # MarkerArray: wall, table, rail, push, obstacles
+TOPIC_WRENCH_MARKER = '/sim_bridge/wrench_marker'  # Marker: the F/T reading as an arrow
+# the topics sent once (transient local, latched): a bag holds each at its start
+LATCHED_TOPICS = {TOPIC_ROBOT_DESCRIPTION: STRING, TOPIC_PLANT_DESCRIPTION: STRING,
+                  TOPIC_TF_STATIC: TF_MESSAGE, TOPIC_ENVIRONMENT: MARKER_ARRAY}
 
 
 def desired_topic(controller: str) -> str:
@@ -210,3 +226,34 @@ def trajectory_from_dict(joint_names: Sequence[str], message: Mapping[str, Any],
                p['positions'], p.get('velocities') or []) for p in message['points']]
     return trajectory_from_points(joint_names, message['joint_names'], start or now, points)
 
+
+
+def string(text: str) -> dict[str, Any]:
+    """std_msgs/String."""
+    return {'data': text}
+
+
+def transform(time: float, parent: str, child: str, translation: Sequence[float],
+              rotation: Sequence[float]) -> dict[str, Any]:
+    """geometry_msgs/TransformStamped: ``child`` in ``parent``; rotation (x, y, z, w)."""
+    x, y, z = (float(v) for v in translation)
+    qx, qy, qz, qw = (float(v) for v in rotation)
+    return {'header': {'stamp': stamp(time), 'frame_id': parent}, 'child_frame_id': child,
+            'transform': {'translation': {'x': x, 'y': y, 'z': z},
+                          'rotation': {'x': qx, 'y': qy, 'z': qz, 'w': qw}}}
+
+
+def tf_message(time: float, frames: Sequence[tuple[str, str]],
+               values: Sequence[float] | np.ndarray) -> dict[str, Any]:
+    """tf2_msgs/TFMessage of the moving links at ``time``: ``frames`` (parent, child) and
+    their ``values`` (sim_bridge.frames.Frames.values: 7 per transform)."""
+    flat = np.asarray(values, dtype=float).reshape(len(frames), 7)
+    return {'transforms': [transform(time, parent, child, v[:3], v[3:])
+                           for (parent, child), v in zip(frames, flat)]}
+
+
+def tf_static_message(static: Sequence[Any]) -> dict[str, Any]:
+    """tf2_msgs/TFMessage of the fixed frames (sim_bridge.frames.StaticTransform), stamped 0
+    (a static transform holds at every time)."""
+    return {'transforms': [transform(0.0, t.parent, t.child, t.translation, t.rotation)
+                           for t in static]}

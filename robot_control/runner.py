@@ -21,6 +21,7 @@ from robot_control.errors import CommandError
 from robot_control.scenario import Scenario
 from robot_control.scenario import controller_class as law_class
 from robot_control.signals import Measurement, ReferenceSample
+from sim_bridge.markers import WRENCH_SCALE
 
 
 @dataclass
@@ -68,10 +69,17 @@ class BagRecorder:
     def __init__(self, path: str | Path, controller: str, period: float,
                  joint_names: tuple[str, ...], motor_names: tuple[str, ...],
                  wrench_frame: str | None = None,
-                 state_names: Mapping[str, Sequence[str]] | None = None) -> None:
+                 state_names: Mapping[str, Sequence[str]] | None = None,
+                 frames: Sequence[tuple[str, str]] | None = None,
+                 latched: Mapping[str, tuple[str, dict[str, Any]]] | None = None) -> None:
         """``wrench_frame``: the F/T sensor's frame, None on a robot without one;
-        ``state_names``: the controller's (Controller.state_names)."""
+        ``state_names``: the controller's (Controller.state_names); ``frames``: the
+        (parent, child) of /tf's moving links (None: no /tf); ``latched``: what the plant
+        says once, by topic (Plant.announcements), written at the bag's start."""
         self.path = path
+        self.frames = tuple(frames) if frames is not None else None
+        self.latched = [(topic, msgtype, message)
+                        for topic, (msgtype, message) in (latched or {}).items()]
         self.period = period
         self.desired = msgs.desired_topic(controller)
         self.state = msgs.state_topic(controller)
@@ -89,21 +97,31 @@ class BagRecorder:
         # NAME.partial-PID and renames it at the end; a failed recording leaves neither)
 
     def _messages(self, measurement: Measurement, reference: Any, command: np.ndarray,
-                  state: Mapping[str, np.ndarray]) -> list[tuple[str, str, dict[str, Any]]]:
+                  state: Mapping[str, np.ndarray], transforms: np.ndarray | None
+                  ) -> list[tuple[str, str, dict[str, Any]]]:
         """One tick as the ROS graph carries it, every message stamped t_k: wrench, applied
-        volts, measurement (sim_bridge's order), then the controller's reference sample,
-        state and command."""
+        volts, measurement, links' frames, the wrench's arrow (sim_bridge's order), then the
+        controller's reference sample, state and command."""
+        from sim_bridge.markers import wrench_marker
         time, motor_names = measurement.time, self.motor_names
         out = []
         if self.wrench_frame is not None:
             assert measurement.wrench is not None
             out.append((msgs.TOPIC_WRENCH, msgs.WRENCH_STAMPED,
                         msgs.wrench_stamped(time, self.wrench_frame, measurement.wrench)))
+        out += [(msgs.TOPIC_APPLIED_VOLTAGE, msgs.JOINT_STATE,
+                 msgs.voltages(time, motor_names, measurement.voltage, msgs.SIM_BRIDGE)),
+                (msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE,
+                 msgs.joint_state(measurement, msgs.SIM_BRIDGE))]
+        if self.frames is not None:
+            assert transforms is not None
+            out.append((msgs.TOPIC_TF, msgs.TF_MESSAGE,
+                        msgs.tf_message(time, self.frames, transforms)))
+        if self.wrench_frame is not None:
+            assert measurement.wrench is not None
+            out.append((msgs.TOPIC_WRENCH_MARKER, msgs.MARKER,
+                        wrench_marker(time, self.wrench_frame, measurement.wrench)))
         return out + [
-            (msgs.TOPIC_APPLIED_VOLTAGE, msgs.JOINT_STATE,
-             msgs.voltages(time, motor_names, measurement.voltage, msgs.SIM_BRIDGE)),
-            (msgs.TOPIC_JOINT_STATES, msgs.JOINT_STATE,
-             msgs.joint_state(measurement, msgs.SIM_BRIDGE)),
             (self.desired, msgs.JOINT_TRAJECTORY,
              msgs.desired_point(time, self.joint_names, reference)),
             (self.state, msgs.JOINT_STATE, msgs.controller_state(time, state,
@@ -112,16 +130,19 @@ class BagRecorder:
              msgs.voltages(time, motor_names, command, self.source))]
 
     def tick(self, measurement: Measurement, reference: Any, command: np.ndarray,
-             state: Mapping[str, np.ndarray]) -> None:
-        """Record one tick (the first one fixes every topic's message shape)."""
+             state: Mapping[str, np.ndarray], transforms: np.ndarray | None = None) -> None:
+        """Record one tick (the first one fixes every topic's message shape); ``transforms``:
+        the links' (Plant.link_transforms), where ``frames`` were given."""
         m = measurement
-        parts: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort,
-                                  reference.position, reference.velocity,
-                                  reference.acceleration, *state.values(), command)
+        sim_bridge: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort)
+        if self.frames is not None:
+            sim_bridge += (transforms,)
         if self.wrench_frame is not None:
-            parts = (m.wrench, *parts)
+            sim_bridge = (m.wrench, *sim_bridge, WRENCH_SCALE * m.wrench[:3])
+        parts: tuple[Any, ...] = (*sim_bridge, reference.position, reference.velocity,
+                                  reference.acceleration, *state.values(), command)
         if self.bag is None:
-            self._start(self._messages(m, reference, command, state), parts)
+            self._start(self._messages(m, reference, command, state, transforms), parts)
         try:  # the arrays' own bytes: contiguous float64, as a rule
             row = b''.join(parts)
         except (BufferError, TypeError):  # not contiguous
@@ -139,7 +160,7 @@ class BagRecorder:
 
     def _start(self, messages: list[tuple[str, str, dict[str, Any]]],
                parts: tuple[Any, ...]) -> None:
-        self.bag = TickBagProcess(self.path, messages, self.period)
+        self.bag = TickBagProcess(self.path, messages, self.period, self.latched)
         self._row_bytes = 8 * sum(np.size(part) for part in parts)
         self._chunk_ticks = self.bag.chunk_ticks
 
@@ -225,10 +246,13 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     if estimating:
         log.estimate_names = tuple(getattr(controller, 'estimated_names'))
         log.estimate_truth = getattr(controller, 'true_values')()
+    frames = plant.frames.moving if plant.parameters['publish_tf'] else None
     recorder = BagRecorder(record, scenario.controller_name, dt, robot.joint_names,
                            robot.motor_joint_names,
                            robot.ft_frame if robot.has_ft_sensor else None,
-                           controller.state_names) if record else None
+                           controller.state_names, frames,
+                           plant.announcements()) if record else None
+    transforms = None
     # The loop makes no reference cycles (arrays and tuples, freed by reference counting),
     # while the cyclic collector's full scans walk every row the log holds: a cost per tick
     # that grew with the run (x2.7 recorded at 60 s). Off for the loop, back on after it.
@@ -247,8 +271,11 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
             except CommandError:
                 log.rejected_commands += 1
             if recorder is not None and not log.recording_error:
+                if frames is not None:  # (the links where they are: after the measurement)
+                    transforms = plant.link_transforms()
                 try:
-                    recorder.tick(measurement, reference, command, controller.last_state)
+                    recorder.tick(measurement, reference, command, controller.last_state,
+                                  transforms)
                 except OSError as error:  # disk full: control goes on, the bag so far stays
                     log.recording_error = (f'recording stopped at t={measurement.time:.3f} s: '
                                            f'{error.strerror or error}')

@@ -43,31 +43,41 @@ class TickEncoder:
     def __init__(self, msgtype: str, sample: dict[str, Any]) -> None:
         shape = FixedShapeMessage(msgtype, sample)
         template, offsets = shape.template, [int(o) for o in shape.value_offsets]
-        stamp_end = shape.stamp_offset + _STAMP.size
-        if offsets and offsets[0] < stamp_end:
-            raise ValueError(f'{msgtype}: a value before the header stamp')
-        self._head = template[:shape.stamp_offset]
-        self._runs: list[tuple[bytes, int]] = []  # (fixed bytes before a run, run's bytes)
-        at, i = stamp_end, 0
+        # what is spliced in, in the template's order: each stamp (None) and each run of
+        # consecutive values (its length in bytes), after the fixed bytes before it
+        spliced: list[tuple[int, int | None]] = [(o, None) for o in shape.stamp_offsets]
+        i = 0
         while i < len(offsets):
             start = j = offsets[i]
             while i < len(offsets) and offsets[i] == j:
                 i, j = i + 1, j + 8
-            self._runs.append((template[at:start], j - start))
-            at = j
+            spliced.append((start, j - start))
+        spliced.sort()
+        self._runs: list[tuple[bytes, int | None]] = []  # (fixed bytes before, run's bytes)
+        at = 0
+        for start, size in spliced:
+            if start < at:
+                raise ValueError(f'{msgtype}: a value inside a header stamp')
+            self._runs.append((template[at:start], size))
+            at = start + (_STAMP.size if size is None else size)
         self._tail = template[at:]
         self.n_bytes = 8 * len(offsets)
 
     def encode(self, stamp_ns: int, values: bytes) -> bytes | None:
-        """The message at ``stamp_ns`` holding ``values`` (float64 bytes)."""
+        """The message at ``stamp_ns`` (every stamp of it) holding ``values`` (float64
+        bytes)."""
         if len(values) != self.n_bytes:
             return None
-        parts = [self._head, _STAMP.pack(*divmod(stamp_ns, 1_000_000_000))]
+        stamp = _STAMP.pack(*divmod(stamp_ns, 1_000_000_000))
+        parts = []
         at = 0
         for fixed, size in self._runs:
             parts.append(fixed)
-            parts.append(values[at:at + size])
-            at += size
+            if size is None:
+                parts.append(stamp)
+            else:
+                parts.append(values[at:at + size])
+                at += size
         parts.append(self._tail)
         return b''.join(parts)
 

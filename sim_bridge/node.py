@@ -33,20 +33,24 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, TimeReference
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker, MarkerArray
 
 from robot_control import messages as msgs
 from robot_control import wire
+from robot_control.bag_blocks import cdr
 from robot_control.errors import CommandError
-from robot_control.model import description_to_json
 from robot_control.nodes.common import (DISCOVERY_SETTLE, LATEST, PUBLISHED, QUIET_PUBLISHER,
                                         STREAM, Diagnostics, changes_of, declare_table,
                                         node_names, spin_node, validating)
 from sim_bridge.command_gate import ANSWER, REFUSE, CommandGate
+from sim_bridge.markers import WRENCH_SCALE, wrench_marker
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.plant import Plant
 from sim_bridge.recorder_pace import RecorderPace
 from sim_bridge.supervisor import Supervisor, request_realtime_scheduling
 
+ENVIRONMENT_PARAMETERS = ('wall.', 'table.', 'rail.', 'push.')  # drawn on the markers
 REOFFER_AFTER = 0.5  # s of wall time without an answer before the measurement is re-sent
 OVERRUN_WARN_PERCENT = 1.0  # realtime: ~/status is WARN past this share of late ticks
 REALTIME_SWITCH_INTERVAL = 2e-4  # s: the longest the pacing thread waits for the GIL
@@ -101,8 +105,22 @@ class SimBridgeNode(Node):
         self.diagnostics = Diagnostics(self, hardware_id=self.plant.description.name)
         self.applied_pub = self.create_publisher(JointState, msgs.TOPIC_APPLIED_VOLTAGE,
                                                  PUBLISHED, **quiet)
-        self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
-        self.description_pub.publish(String(data=description_to_json(robot)))
+        # what the plant says once (latched): the URDF for ROS's tools, our own description
+        # for our nodes (its publisher is the plant they bind to), the fixed frames, the
+        # environment's markers (again when its parameters change)
+        kinds = {msgs.STRING: String, msgs.TF_MESSAGE: TFMessage,
+                 msgs.MARKER_ARRAY: MarkerArray}
+        self.publish_tf = bool(values['publish_tf'])
+        self.latched_pubs = {topic: self.create_publisher(kinds[msgtype], topic, LATEST)
+                             for topic, msgtype in msgs.LATCHED_TOPICS.items()
+                             if self.publish_tf or topic != msgs.TOPIC_TF_STATIC}
+        self._announce(self.plant.announcements())
+        # per tick, after joint_states: the links' frames, the wrench as an arrow
+        self.tf_pub = (self.create_publisher(TFMessage, msgs.TOPIC_TF, PUBLISHED, **quiet)
+                       if self.publish_tf else None)
+        self.wrench_marker_pub = (self.create_publisher(
+            Marker, msgs.TOPIC_WRENCH_MARKER, PUBLISHED, **quiet) if robot.has_ft_sensor
+            else None)
         # spin_node's TickLoop waits on the commands alone (the executor does the rest)
         # (taken as CDR bytes and read by robot_control.wire: rclpy's message conversion
         # costs more than the rest of a tick; the per-tick messages go out as bytes too)
@@ -120,7 +138,8 @@ class SimBridgeNode(Node):
                     liveliness=self._on_recorder_liveliness, use_default_callbacks=False)))
         self._wire = {topic: wire.ShapedEncoder(msgtype) for topic, msgtype in (
             ('wrench', msgs.WRENCH_STAMPED), ('applied', msgs.JOINT_STATE),
-            ('joint_states', msgs.JOINT_STATE))}
+            ('joint_states', msgs.JOINT_STATE), ('tf', msgs.TF_MESSAGE),
+            ('wrench_marker', msgs.MARKER))}
         self.create_service(Trigger, '~/reset', self._reset)
         self.create_service(Trigger, '~/step', self._single_step)
         # the safety services act at the next tick: spin_node's TickLoop answers them between
@@ -163,8 +182,17 @@ class SimBridgeNode(Node):
                 self.paused = bool(changes['paused'])
             if 'active_controller' in changes:
                 self._hand_over(changes['active_controller'])
+            if any(name.startswith(ENVIRONMENT_PARAMETERS) for name in changes):
+                self._announce({msgs.TOPIC_ENVIRONMENT: (
+                    msgs.MARKER_ARRAY, self.plant.environment_markers())})
             self._go_on()  # an answer that came while paused, or a longer lag
         self.get_logger().info(f'parameters changed: {changes}')
+
+    def _announce(self, messages: dict[str, tuple[str, dict[str, Any]]]) -> None:
+        """Publish latched messages (Plant.announcements) as CDR bytes."""
+        for topic, (msgtype, message) in messages.items():
+            if topic in self.latched_pubs:
+                self.latched_pubs[topic].publish(cdr(msgtype, message))
 
     def _go_on(self) -> None:
         """Lockstep: step if the answer is in, and neither a pause nor a recorder holds the
@@ -309,6 +337,17 @@ class SimBridgeNode(Node):
         self.supervisor.published(time.monotonic())
         for publisher, message in messages:  # joint_states last: it completes the tick
             publisher.publish(message)
+        # what a viewer draws, once the controller has its tick (not re-offered)
+        if self.tf_pub is not None:
+            frames = self.plant.frames.moving
+            transforms = self.plant.link_transforms()
+            self.tf_pub.publish(encoders['tf'].encode(
+                None, stamp, (transforms,),
+                lambda: msgs.tf_message(sample.time, frames, transforms)))
+        if self.wrench_marker_pub is not None and sample.wrench is not None:
+            self.wrench_marker_pub.publish(encoders['wrench_marker'].encode(
+                None, stamp, (WRENCH_SCALE * sample.wrench[:3],),
+                lambda: wrench_marker(sample.time, robot.ft_frame, sample.wrench)))
         # /clock after the tick: off the critical path (the controller is already at work)
         self.clock_pub.publish(wire.clock_bytes(stamp))
 

@@ -35,6 +35,10 @@ SIM_BRIDGE_PARAMETERS = table([
               "tick, after one period at zero volts (the incoming law starts from there)"),
     ParamSpec('paused', False, '', 'hold the simulation (also the ~/pause service; started '
               'paused, not even t = 0 goes out); ~/step advances one period while paused'),
+    ParamSpec('publish_tf', True, '', "publish /tf (the links from the true state, every "
+              "tick, stamped with its sim time; in the embedded runner's bags too) and "
+              "/tf_static; false for a graph where robot_state_publisher publishes them from "
+              "joint_states (the launch file's rsp:=true)", runtime=False),
     ParamSpec('gravity', True, '', 'gravity on (false: horizontal plane)', runtime=False),
     ParamSpec('payload', 0.0, 'kg', 'point mass carried at the tool (robots with a tool body)',
               minimum=0.0, maximum=100.0, runtime=False),

@@ -18,6 +18,7 @@ from robot_control.errors import CommandError, ConfigError
 from robot_control.messages import stamped_seconds, torque_per_amp
 from robot_control.signals import Measurement, basic_index
 from sim_bridge.environment import LoadTorque, Push, RailMass, Table, ToolEnvironment, Wall
+from sim_bridge.frames import Frames
 from sim_bridge.motors import DriveArrays, current_limited_voltage, voltage_limited
 from sim_bridge.parameters import SIM_BRIDGE_PARAMETERS
 from sim_bridge.robots import (ENCODER_SUFFIX, LOAD_ENCODER_SUFFIX, build_robot)
@@ -125,6 +126,11 @@ class Plant:
             (np.bitwise_and.outer(types, affinities) != 0).any())
         self._bind_joints()
         self._bind_sensors()
+        self.frames = Frames(self.model)  # what /tf and /tf_static carry
+        self.obstacles: tuple[Any, ...] = ()  # the scene's (drawn on the environment topic)
+        if resolved['scene']:
+            from robot_control.planning.scene import load_scene
+            self.obstacles = load_scene(resolved['scene']).obstacles
         self.rejected_commands = 0
         self.last_rejection = ''
         self.contact_ticks = 0  # control periods ending with a link touching an obstacle
@@ -265,6 +271,8 @@ class Plant:
         self.fault = ''
         self._bad_state_warnings = self._state_warnings()
         self.reset_sensors()
+        if self._ft_index is not None:  # (where the environment's markers are placed)
+            self._tool_start = self.data.site_xpos[self._tool_site].copy()
 
     def _state_warnings(self) -> int:
         """How often MuJoCo has found a non-finite or huge (> 1e10) qpos, qvel or qacc: its
@@ -428,6 +436,39 @@ class Plant:
         # command: the controller need not check them again (a state set by hand: it does)
         measurement.known_finite = self._state_checked and not self.fault
         return measurement
+
+    def environment_markers(self) -> dict[str, Any]:
+        """The environments the parameters switch on and the scene's obstacles, as a
+        visualization_msgs/MarkerArray (sim_bridge.markers), placed by the tool's start."""
+        from sim_bridge.markers import environment_markers
+        tool = np.zeros(3)
+        if self._ft_index is not None:
+            tool = self._tool_start
+        return environment_markers(self.parameters, self.obstacles, tool)
+
+    def announcements(self) -> dict[str, tuple[str, dict[str, Any]]]:
+        """What the plant says once (latched), by topic: (message type, message) -- the URDF
+        of the model it steps on /robot_description, its own description (JSON) on
+        sim_bridge's plant_description, the fixed frames on /tf_static, the environment's
+        markers. The node publishes them; the embedded runner writes them into its bags."""
+        from robot_control import messages as msgs
+        from robot_control.model import description_to_json
+        from sim_bridge.urdf import urdf_from_model
+        return {
+            msgs.TOPIC_ROBOT_DESCRIPTION: (msgs.STRING, msgs.string(
+                urdf_from_model(self.model, self.description))),
+            msgs.TOPIC_PLANT_DESCRIPTION: (msgs.STRING, msgs.string(
+                description_to_json(self.description))),
+            msgs.TOPIC_TF_STATIC: (msgs.TF_MESSAGE, msgs.tf_static_message(self.frames.static)),
+            msgs.TOPIC_ENVIRONMENT: (msgs.MARKER_ARRAY, self.environment_markers())}
+
+    def link_transforms(self) -> np.ndarray:
+        """The moving links' transforms of ``frames`` at the current sim time, from the true
+        state (``Frames.values``): /tf's numbers, one function for the node and the embedded
+        runner. (After a step MuJoCo's link poses are those of the step's start: its
+        kinematics is run again on the state now, which the next step recomputes alike.)"""
+        mujoco.mj_kinematics(self.model, self.data)
+        return self.frames.values(self.data)
 
     def motor_speed(self) -> np.ndarray:
         """True motor shaft speeds [rad/s] (for tests; controllers use the encoder)."""

@@ -50,7 +50,7 @@ def test_a_nan_measurement_holds_the_output_and_is_reported(ros_graph):
     from robot_control.scenario import load_scenario
     robot = robot_description(load_scenario(CONFIG / 'pid_step.yaml'))
     node = ros_graph.node
-    node.create_publisher(String, '/robot_description', LATCHED).publish(
+    node.create_publisher(String, msgs.TOPIC_PLANT_DESCRIPTION, LATCHED).publish(
         String(data=description_to_json(robot)))
     states_pub = node.create_publisher(JointState, '/joint_states', RELIABLE)
     applied_pub = node.create_publisher(JointState, '/sim_bridge/applied_voltage', RELIABLE)
@@ -65,7 +65,7 @@ def test_a_nan_measurement_holds_the_output_and_is_reported(ros_graph):
         controller that has not subscribed yet misses it, as sim_bridge's re-offers allow."""
         t = k * robot.control_period
         applied = list(commands.last.effort) if commands.last is not None else [0.0]
-        source = node.get_fully_qualified_name()  # the plant here (/robot_description's)
+        source = node.get_fully_qualified_name()  # the plant here (the plant description's)
         messages = [(applied_pub, msgs.voltages(t, robot.motor_joint_names, applied, source)),
                     (states_pub, {'header': {'stamp': msgs.stamp(t), 'frame_id': source},
                                   'name': list(robot.measured_names), 'position': [position],

@@ -1,10 +1,11 @@
 """Shared controller node: one tick's measurement in, one stamped motor_voltage answer out.
 
-The robot model comes from sim_bridge's latched ``/robot_description`` (the same MJCF the
-simulator runs). A tick is complete when ``joint_states``, sim_bridge's ``applied_voltage``
-(and ``wrench`` on robots with the sensor) of one stamp t_k have arrived, in any order; the
-answer on ``motor_voltage`` carries that stamp and this node's name (the per-tick contract in
-robot_control.messages), and so do ``~/desired`` and ``~/state``. A measurement seen again
+The robot model comes from sim_bridge's latched ``/sim_bridge/plant_description`` (the
+same MJCF the simulator runs; the URDF on ``/robot_description`` is for ROS's tools). A tick
+is complete when ``joint_states``, sim_bridge's ``applied_voltage`` (and ``wrench`` on robots
+with the sensor) of one stamp t_k have arrived, in any order; the answer on ``motor_voltage``
+carries that stamp and this node's name (the per-tick contract in robot_control.messages), and
+so do ``~/desired`` and ``~/state``. A measurement seen again
 (sim_bridge re-offers one it is still waiting on) gets the same answer re-sent, never a second
 update; an earlier stamp than the last (the simulation was reset) resets the controller.
 
@@ -78,12 +79,13 @@ class ControllerNode(Node):
         self.status_pub = self.create_publisher(DiagnosticStatus, '~/status', LATEST)
         self.diagnostics = Diagnostics(self)
         self._fault = ''
-        self.create_subscription(String, '/robot_description', self._on_description, LATEST)
+        self.create_subscription(String, msgs.TOPIC_PLANT_DESCRIPTION, self._on_description,
+                                 LATEST)
         self.create_subscription(JointTrajectory, '~/reference', self._on_reference, STREAM)
         self.create_subscription(PoseStamped, '~/target_pose', self._on_target_pose, STREAM)
         self.tick_subscriptions: list[Any] = []  # spin_node's TickLoop waits on these
         self._tare_said = ''
-        self.plant_names: set[str] = set()  # the node(s) that published /robot_description
+        self.plant_names: set[str] = set()  # the node(s) that publish the plant description
         self.foreign: dict[str, int] = {}  # measurements not from the plant, per topic
         self.refused_inputs: dict[str, int] = {}  # external inputs refused, per topic
         self.last_refusal = ''
@@ -95,7 +97,7 @@ class ControllerNode(Node):
             self.create_service(Trigger, '~/tare', self._tare)
             self.create_subscription(WrenchStamped, '~/target_wrench', self._on_target_wrench,
                                      STREAM)
-        self.get_logger().info('waiting for /robot_description from sim_bridge')
+        self.get_logger().info('waiting for /sim_bridge/plant_description from sim_bridge')
 
     # -- parameters ----------------------------------------------------------------------
     def _check(self, changes: dict[str, Any]) -> None:
@@ -108,8 +110,8 @@ class ControllerNode(Node):
         candidate = self.table.update(self.values, changes)  # the range and type errors first
         if self.robot is None:
             raise GainError('robot not known yet: gains are checked against the robot '
-                            'sim_bridge announces on /robot_description; set them once the '
-                            'controller runs (or give them in the parameter file)')
+                            'sim_bridge announces on /sim_bridge/plant_description; set them '
+                            'once the controller runs (or give them in the parameter file)')
         self.controller_class(self.robot, candidate)  # the set the file gave was refused
 
     def _apply(self, parameters: list[Parameter]) -> None:
@@ -350,8 +352,9 @@ class ControllerNode(Node):
 
     def _from_plant(self, part: str, message: Any) -> bool:
         """Whether a measurement comes from the plant this node is bound to -- the node that
-        published /robot_description, named in joint_states' and applied_voltage's frame_id
-        (the wrench's is the sensor frame) -- else it is counted as foreign and dropped."""
+        publishes /sim_bridge/plant_description, named in joint_states' and applied_voltage's
+        frame_id (the wrench's is the sensor frame) -- else it is counted as foreign and
+        dropped."""
         frame = message.header.frame_id
         if part == WRENCH:
             robot = self.robot
@@ -359,7 +362,7 @@ class ControllerNode(Node):
         else:
             if not self.plant_names:
                 self.plant_names = node_names(self.get_publishers_info_by_topic(
-                    '/robot_description'))
+                    msgs.TOPIC_PLANT_DESCRIPTION))
             ok = frame in self.plant_names
         if not ok:
             topic = {STATES: 'joint_states', APPLIED: msgs.TOPIC_APPLIED_VOLTAGE,

@@ -1,9 +1,9 @@
 """``ros2 run robot_control planner``: a collision-free timed path to a controller's
 ``~/reference`` (notes end of §4; rclpy adapter of robot_control.planning.request).
 
-The robot comes from sim_bridge's latched ``/robot_description``; the start, unless given, is
-sim_bridge's ``initial_position`` parameter (read once), so a scenario can start the simulation
-paused and the plan reaches the controller before t = 0: the node plans, publishes the
+The robot comes from sim_bridge's latched ``/sim_bridge/plant_description``; the start, unless
+given, is sim_bridge's ``initial_position`` parameter (read once), so a scenario can start the
+simulation paused and the plan reaches the controller before t = 0: the node plans, publishes the
 trajectory (stamped ``start_time``) on ``/<controller>/reference`` once the controller
 subscribes, latches it on ``~/path``, and then (``release_simulation``) unpauses sim_bridge.
 Setting ``goal`` (or ``planner``, ``seed``, ...) at run time plans again from the last measured
@@ -50,12 +50,13 @@ class PlannerNode(Node):
         self.path_pub = self.create_publisher(JointTrajectory, '~/path', LATEST)
         self.reference_pub = self.create_publisher(
             JointTrajectory, f'/{self.values["controller"]}/reference', STREAM)
-        self.create_subscription(String, '/robot_description', self._on_description, LATEST)
+        self.create_subscription(String, msgs.TOPIC_PLANT_DESCRIPTION, self._on_description,
+                                 LATEST)
         self.create_subscription(JointState, 'joint_states', self._on_states, STREAM)
         self.parameters_client = self.create_client(GetParameters, '/sim_bridge/get_parameters')
         self.pause_client = self.create_client(SetBool, '/sim_bridge/pause')
         self.create_timer(0.05, self._step)
-        self.get_logger().info('waiting for /robot_description from sim_bridge')
+        self.get_logger().info('waiting for /sim_bridge/plant_description from sim_bridge')
 
     def _check(self, changes: dict[str, Any]) -> None:
         """Refuse what cannot run: ranges, and (once the robot is known) a goal outside the

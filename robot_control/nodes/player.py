@@ -1,6 +1,7 @@
 """``ros2 run robot_control player BAG --params FILE``: a bag into a live controller, in lockstep.
 
-Deterministic replay over ROS: it publishes /robot_description (from FILE's sim_bridge
+Deterministic replay over ROS: it publishes the plant description (on
+/sim_bridge/plant_description, and the URDF on /robot_description, from FILE's sim_bridge
 section) and waits, paused, until the controller is subscribed and publishing; then, tick by
 tick, publishes the recorded tick -- /wrench, /sim_bridge/applied_voltage, /joint_states, all
 stamped t_k -- and waits for the controller's motor_voltage answer stamped t_k before the next
@@ -25,8 +26,9 @@ from robot_control import messages as msgs
 from robot_control.bag import read_bag
 from robot_control.model import description_to_json
 from robot_control.nodes.common import LATEST, PUBLISHED, STREAM, fill
-from robot_control.replay import robot_description
+from robot_control.replay import robot_description, sim_parameters
 from robot_control.scenario import load_scenario
+from sim_bridge.urdf import robot_urdf
 
 
 class PlayerNode(Node):
@@ -36,8 +38,12 @@ class PlayerNode(Node):
         super().__init__('player')
         scenario = load_scenario(scenario_path)
         self.robot = robot_description(scenario)
-        self.description_pub = self.create_publisher(String, '/robot_description', LATEST)
+        self.description_pub = self.create_publisher(String, msgs.TOPIC_PLANT_DESCRIPTION,
+                                                     LATEST)
         self.description_pub.publish(String(data=description_to_json(self.robot)))
+        resolved = sim_parameters(scenario)
+        self.urdf_pub = self.create_publisher(String, msgs.TOPIC_ROBOT_DESCRIPTION, LATEST)
+        self.urdf_pub.publish(String(data=robot_urdf(resolved['robot'], resolved)))
         self.state_pub = self.create_publisher(JointState, 'joint_states', PUBLISHED)
         self.applied_pub = self.create_publisher(JointState, msgs.TOPIC_APPLIED_VOLTAGE,
                                                  PUBLISHED)
@@ -80,7 +86,7 @@ def play(node: PlayerNode, bag_path: str, timeout: float) -> tuple[int, float]:
             node.wrench_pub.publish(_copy(wrenches[stamp], WrenchStamped()))
         volts = applied.get(stamp)
         # the player is the plant here: its measurements carry its name (controllers take
-        # measurements from the node that published /robot_description only)
+        # measurements from the node that publishes the plant description only)
         source = node.get_fully_qualified_name()
         applied_now = _copy(volts, JointState()) if volts is not None else fill(
             JointState(), msgs.voltages(stamp * 1e-9, node.robot.motor_joint_names, previous))

@@ -3,7 +3,8 @@
 Messages are taken as rclpy serialized CDR (raw subscriptions) and written with the ros2
 profile and the Jazzy ros2msg schemas, in small chunks flushed at once, so ``kill -9`` loses
 at most the chunk being filled. Log time is the message's header stamp when it has one (every
-per-tick topic of the graph has), else the node's clock (sim time with use_sim_time). The
+per-tick topic of the graph has; /tf's and a MarkerArray's: their first element's), else the
+newest measurement's stamp taken (0 before it: the descriptions, on the sim time axis). The
 graph's topics -- and a controller's ``/<name>/desired`` and ``/<name>/state`` named in
 ``topics`` -- are subscribed at start, before any publisher exists, so nothing from t = 0 is
 missed; others are subscribed when discovery finds them.
@@ -29,12 +30,18 @@ from rosidl_runtime_py.utilities import get_message
 from robot_control import messages as msgs
 from robot_control import wire
 from robot_control.bag import RECORDER_PARAMETERS, RawBagWriter
-from robot_control.nodes.common import PROGRESS, RECORDING, declare_table, node_names, spin_node
+from robot_control.nodes.common import (LATEST, PROGRESS, RECORDING, declare_table, node_names,
+                                        spin_node)
 
 KNOWN_TYPES = {msgs.TOPIC_JOINT_STATES: msgs.JOINT_STATE,
                msgs.TOPIC_MOTOR_VOLTAGE: msgs.JOINT_STATE,
                msgs.TOPIC_APPLIED_VOLTAGE: msgs.JOINT_STATE,
-               msgs.TOPIC_WRENCH: msgs.WRENCH_STAMPED}
+               msgs.TOPIC_WRENCH: msgs.WRENCH_STAMPED,
+               msgs.TOPIC_TF: msgs.TF_MESSAGE,
+               msgs.TOPIC_WRENCH_MARKER: msgs.MARKER,
+               **msgs.LATCHED_TOPICS}
+# arrays of stamped messages (TFMessage, MarkerArray): logged at their first element's stamp
+STAMPED_ARRAYS = (msgs.TF_MESSAGE, msgs.MARKER_ARRAY)
 SUFFIX_TYPES = {'/desired': msgs.JOINT_TRAJECTORY, '/state': msgs.JOINT_STATE}
 PROGRESS_EVERY = 10  # measurements taken between two progress reports
 
@@ -61,7 +68,7 @@ class RecorderNode(Node):
         self.failed = False
         # the newest joint_states stamp taken (ns) and the one last reported
         self.taken: int | None = None
-        self.plant_names: set[str] = set()  # who publishes /robot_description
+        self.plant_names: set[str] = set()  # who publishes /sim_bridge/plant_description
         self._reported: int | None = None
         self._since_report = 0
         self.progress_pub: Any = self.create_publisher(TimeReference,
@@ -87,20 +94,25 @@ class RecorderNode(Node):
     def _subscribe(self, topic: str, msgtype: str) -> None:
         cls = get_message(msgtype)
         stamped = 'header' in cls.get_fields_and_field_types()
-        self.bag.add_topic(topic, msgtype)
+        array = msgtype in STAMPED_ARRAYS
+        latched = topic in msgs.LATCHED_TOPICS
+        self.bag.add_topic(topic, msgtype, latched=latched)
 
         last: dict[str, Any] = {'time': None, 'raw': None}
         measurements = topic == msgs.TOPIC_JOINT_STATES
 
         def write(raw: bytes) -> None:
-            if stamped:  # CDR: encapsulation (byte 1: 1 = little endian), then header.stamp
-                sec, nanosec = struct.unpack_from('<iI' if raw[1] & 1 else '>iI', raw, 4)
+            if stamped or (array and len(raw) >= 16):
+                # CDR: encapsulation (byte 1: 1 = little endian), then header.stamp (an
+                # array's: its length, then its first element's header.stamp)
+                sec, nanosec = struct.unpack_from('<iI' if raw[1] & 1 else '>iI', raw,
+                                                  8 if array else 4)
                 log_time = sec * 1_000_000_000 + nanosec
                 if log_time == last['time'] and raw == last['raw']:
                     return  # sim_bridge re-offered a measurement nobody answered yet
                 last['time'], last['raw'] = log_time, raw
-            else:
-                log_time = self.get_clock().now().nanoseconds
+            else:  # (a description): at the newest measurement's time, on the sim time axis
+                log_time = self.taken or 0
             if self.failed:
                 return
             try:
@@ -119,16 +131,17 @@ class RecorderNode(Node):
                 self._since_report += 1
                 if self._since_report >= PROGRESS_EVERY:
                     self._report_progress()
-        self.subscribed[topic] = self.create_subscription(cls, topic, write, RECORDING, raw=True)
+        self.subscribed[topic] = self.create_subscription(
+            cls, topic, write, LATEST if latched else RECORDING, raw=True)
         self.get_logger().info(f'subscribed {topic} [{msgtype}]')
 
     def _from_plant(self, raw: bytes) -> bool:
-        """A joint_states message from the plant (frame_id: the node that published
-        /robot_description): only those are progress -- a stray (an unstamped ``ros2 topic
-        pub``) is recorded, but cannot make the graph wait for this recorder."""
+        """A joint_states message from the plant (frame_id: the node that publishes
+        /sim_bridge/plant_description): only those are progress -- a stray (an unstamped
+        ``ros2 topic pub``) is recorded, but cannot make the graph wait for this recorder."""
         if not self.plant_names:
             self.plant_names = node_names(self.get_publishers_info_by_topic(
-                '/robot_description'))
+                msgs.TOPIC_PLANT_DESCRIPTION))
         header = wire.read_header(raw)
         return header is not None and header.frame_id in self.plant_names
 
