@@ -233,8 +233,8 @@ def string(text: str) -> dict[str, Any]:
     return {'data': text}
 
 
-def transform(time: float, parent: str, child: str, translation: Sequence[float],
-              rotation: Sequence[float]) -> dict[str, Any]:
+def transform(time: float, parent: str, child: str, translation: Sequence[float] | np.ndarray,
+              rotation: Sequence[float] | np.ndarray) -> dict[str, Any]:
     """geometry_msgs/TransformStamped: ``child`` in ``parent``; rotation (x, y, z, w)."""
     x, y, z = (float(v) for v in translation)
     qx, qy, qz, qw = (float(v) for v in rotation)
