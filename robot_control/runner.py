@@ -138,6 +138,7 @@ class BagRecorder:
         if self.frames is not None:
             sim_bridge += (transforms,)
         if self.wrench_frame is not None:
+            assert m.wrench is not None
             sim_bridge = (m.wrench, *sim_bridge, WRENCH_SCALE * m.wrench[:3])
         parts: tuple[Any, ...] = (*sim_bridge, reference.position, reference.velocity,
                                   reference.acceleration, *state.values(), command)

@@ -35,14 +35,17 @@ def _color(rgba: Sequence[float]) -> dict[str, float]:
     return {'r': r, 'g': g, 'b': b, 'a': a}
 
 
-def _point(xyz: Sequence[float]) -> dict[str, float]:
+Vector = Sequence[float] | np.ndarray
+
+
+def _point(xyz: Vector) -> dict[str, float]:
     x, y, z = (float(v) for v in xyz)
     return {'x': x, 'y': y, 'z': z}
 
 
-def marker(ns: str, index: int, kind: int, position: Sequence[float],
-           scale: Sequence[float], rgba: Sequence[float], frame: str = WORLD,
-           quaternion: Sequence[float] = (0.0, 0.0, 0.0, 1.0), time: float = 0.0,
+def marker(ns: str, index: int, kind: int, position: Vector, scale: Vector,
+           rgba: Sequence[float], frame: str = WORLD,
+           quaternion: Vector = (0.0, 0.0, 0.0, 1.0), time: float = 0.0,
            **extra: Any) -> dict[str, Any]:
     """One visualization_msgs/Marker (``quaternion`` x, y, z, w)."""
     qx, qy, qz, qw = (float(v) for v in quaternion)
@@ -78,14 +81,17 @@ def _obstacle_markers(obstacle: Any, index: int) -> list[dict[str, Any]]:
 
 
 def environment_markers(parameters: Mapping[str, Any], obstacles: Sequence[Any] = (),
-                        tool: Sequence[float] = (0.0, 0.0, 0.0)) -> dict[str, Any]:
+                        tool: Vector = (0.0, 0.0, 0.0), time: float = 0.0
+                        ) -> dict[str, Any]:
     """visualization_msgs/MarkerArray of the environments the sim_bridge ``parameters``
-    switch on and of the scene's ``obstacles``; ``tool`` is the tool's position at the
-    start [m] (where the wall and table are centred and the push is drawn)."""
+    switch on and of the scene's ``obstacles``, stamped ``time`` (when they were set);
+    ``tool`` is the tool's position at the start [m] (where the wall and table are centred
+    and the push is drawn)."""
     p = parameters
     tx, ty, tz = (float(v) for v in tool)
-    out = [{'header': {'stamp': stamp(0.0), 'frame_id': WORLD}, 'ns': '', 'id': 0,
-            'action': DELETEALL, 'pose': {'orientation': {'w': 1.0}}}]
+    out: list[dict[str, Any]] = [{'header': {'stamp': stamp(0.0), 'frame_id': WORLD},
+                                  'ns': '', 'id': 0, 'action': DELETEALL,
+                                  'pose': {'orientation': {'w': 1.0}}}]
     if p.get('wall.enabled'):
         x = float(p['wall.position'])
         out.append(marker('wall', 0, CUBE, (x + WALL_EXTENT[0] / 2, ty, tz), WALL_EXTENT,
@@ -113,6 +119,8 @@ def environment_markers(parameters: Mapping[str, Any], obstacles: Sequence[Any] 
         drawn = _obstacle_markers(obstacle, index)
         index += len(drawn)
         out += drawn
+    for item in out:
+        item['header']['stamp'] = stamp(time)
     return {'markers': out}
 
 

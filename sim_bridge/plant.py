@@ -439,12 +439,13 @@ class Plant:
 
     def environment_markers(self) -> dict[str, Any]:
         """The environments the parameters switch on and the scene's obstacles, as a
-        visualization_msgs/MarkerArray (sim_bridge.markers), placed by the tool's start."""
+        visualization_msgs/MarkerArray (sim_bridge.markers), placed by the tool's start and
+        stamped now."""
         from sim_bridge.markers import environment_markers
-        tool = np.zeros(3)
+        tool: Sequence[float] = (0.0, 0.0, 0.0)
         if self._ft_index is not None:
-            tool = self._tool_start
-        return environment_markers(self.parameters, self.obstacles, tool)
+            tool = self._tool_start.tolist()
+        return environment_markers(self.parameters, self.obstacles, tool, self.time)
 
     def announcements(self) -> dict[str, tuple[str, dict[str, Any]]]:
         """What the plant says once (latched), by topic: (message type, message) -- the URDF
