@@ -451,17 +451,21 @@ class Plant:
         """What the plant says once (latched), by topic: (message type, message) -- the URDF
         of the model it steps on /robot_description, its own description (JSON) on
         sim_bridge's plant_description, the fixed frames on /tf_static, the environment's
-        markers. The node publishes them; the embedded runner writes them into its bags."""
+        markers (no /tf_static where ``publish_tf`` is false: robot_state_publisher's then).
+        The node publishes them; the embedded runner writes them into its bags."""
         from robot_control import messages as msgs
         from robot_control.model import description_to_json
         from sim_bridge.urdf import urdf_from_model
-        return {
+        said = {
             msgs.TOPIC_ROBOT_DESCRIPTION: (msgs.STRING, msgs.string(
                 urdf_from_model(self.model, self.description))),
             msgs.TOPIC_PLANT_DESCRIPTION: (msgs.STRING, msgs.string(
                 description_to_json(self.description))),
             msgs.TOPIC_TF_STATIC: (msgs.TF_MESSAGE, msgs.tf_static_message(self.frames.static)),
             msgs.TOPIC_ENVIRONMENT: (msgs.MARKER_ARRAY, self.environment_markers())}
+        if not self.parameters['publish_tf']:
+            del said[msgs.TOPIC_TF_STATIC]
+        return said
 
     def link_transforms(self) -> np.ndarray:
         """The moving links' transforms of ``frames`` at the current sim time, from the true
