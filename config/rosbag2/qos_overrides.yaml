@@ -20,6 +20,37 @@
   depth: 10000
   reliability: reliable
   durability: volatile
+/tf:
+  history: keep_last
+  depth: 10000
+  reliability: reliable
+  durability: volatile
+/sim_bridge/wrench_marker:
+  history: keep_last
+  depth: 10000
+  reliability: reliable
+  durability: volatile
+# sent once, latched (transient local): a recorder started before or after sim_bridge gets them
+/robot_description:
+  history: keep_last
+  depth: 1
+  reliability: reliable
+  durability: transient_local
+/sim_bridge/plant_description:
+  history: keep_last
+  depth: 1
+  reliability: reliable
+  durability: transient_local
+/tf_static:
+  history: keep_last
+  depth: 1
+  reliability: reliable
+  durability: transient_local
+/sim_bridge/environment:
+  history: keep_last
+  depth: 1
+  reliability: reliable
+  durability: transient_local
 /joint_pd_controller/desired:
   history: keep_last
   depth: 10000
