@@ -3,11 +3,17 @@
 The tree is the URDF's (sim_bridge/urdf.py), link names = the MJCF's body and site names:
 
 * moving: every body with a joint, a transform from its parent body (``world`` for the world
-  body) to it, read from MuJoCo's own kinematics (``data.xpos``, ``data.xquat``) of the true
-  state -- not the encoders' -- so that what is drawn is where the robot is. A body whose
-  joints the URDF splits into intermediate links (several joints, or one anchored off the
-  body's origin; none of the shipped robots) gets one transform, parent to body: its massless
-  intermediate links have no geometry and are left out.
+  body) to it, at the true state -- not the encoders' -- so that what is drawn is where the
+  robot is. Where every such body has one hinge or slide at its origin (every shipped robot)
+  the transform is the joint's own: the body's pose in its parent (``body_pos``,
+  ``body_quat``) then the rotation about, or the shift along, the axis by the joint's
+  ``qpos`` -- linear in (cos q/2, sin q/2, q), so one matrix product gives every transform
+  (a tick's few numpy calls: ~10 us, where the same from MuJoCo's ``xpos``/``xquat`` took
+  15 calls and ~85 us on this machine). Otherwise they are read from MuJoCo's kinematics of
+  the state (``data.xpos``, ``data.xquat``; ``mj_kinematics`` first), and a body whose joints
+  the URDF splits into intermediate links (several joints, or one anchored off the body's
+  origin) gets one transform, parent to body: its massless intermediate links have no
+  geometry and are left out. Both are checked against MuJoCo's link poses (test_scene).
 * static: every welded body (``world -> base``, ``link2 -> tool``) and every site
   (``tool -> ft_site``), from the MJCF's poses, as the URDF's fixed joints say.
 
@@ -33,6 +39,13 @@ class StaticTransform:
     child: str
     translation: tuple[float, float, float]
     rotation: tuple[float, float, float, float]
+
+
+def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a MuJoCo quaternion (w, x, y, z)."""
+    matrix = np.zeros(9)
+    mujoco.mju_quat2Mat(matrix, np.asarray(quat, dtype=float) / np.linalg.norm(quat))
+    return matrix.reshape(3, 3)
 
 
 def _ros_quaternion(wxyz: np.ndarray) -> tuple[float, float, float, float]:
@@ -71,6 +84,42 @@ class Frames:
         self._parents = np.array(parents, dtype=np.intp)
         self._children = np.array(children, dtype=np.intp)
         self._conjugate = np.array([1.0, -1.0, -1.0, -1.0])
+        self.from_angles = self._linear_in_the_angles(model, children)
+
+    def _linear_in_the_angles(self, model: mujoco.MjModel, children: list[int]) -> bool:
+        """Set up values = (cos q/2, sin q/2, q) W + T0 where each moving body has one hinge
+        or slide at its origin (False otherwise)."""
+        hinge, slide = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+        n = len(children)
+        joints = [int(model.body_jntadr[b]) for b in children]
+        if any(int(model.body_jntnum[b]) != 1 or np.any(model.jnt_pos[j])
+               or int(model.jnt_type[j]) not in (hinge, slide)
+               for b, j in zip(children, joints)):
+            return False
+        self._qpos = np.array([int(model.jnt_qposadr[j]) for j in joints], dtype=np.intp)
+        self._weights = np.zeros((3 * n, VALUES_PER_TRANSFORM * n))
+        self._offset = np.zeros(VALUES_PER_TRANSFORM * n)
+        for i, (body, joint) in enumerate(zip(children, joints)):
+            at = VALUES_PER_TRANSFORM * i
+            w, x, y, z = np.asarray(model.body_quat[body], dtype=float) / np.linalg.norm(
+                model.body_quat[body])
+            axis = np.asarray(model.jnt_axis[joint], dtype=float)
+            self._offset[at:at + 3] = model.body_pos[body]
+            if int(model.jnt_type[joint]) == slide:  # the origin moves along the axis
+                rotation = quat_to_matrix(model.body_quat[body])
+                self._weights[2 * n + i, at:at + 3] = rotation @ axis
+                self._offset[at + 3:at + 7] = (x, y, z, w)
+                continue
+            # body_quat (w, x, y, z) times (cos h, sin h axis): cos h body_quat + sin h
+            # (body_quat times (0, axis)) -- in ROS's order (x, y, z, w)
+            ax, ay, az = axis
+            turned = (w * ax + y * az - z * ay, w * ay - x * az + z * ax,
+                      w * az + x * ay - y * ax, -x * ax - y * ay - z * az)
+            self._weights[i, at + 3:at + 7] = (x, y, z, w)
+            self._weights[n + i, at + 3:at + 7] = turned
+        self._phase = np.r_[np.zeros(n), np.full(n, np.pi / 2)]
+        self._angles = np.r_[self._qpos, self._qpos]
+        return True
 
     @property
     def names(self) -> set[str]:
@@ -78,9 +127,15 @@ class Frames:
         return {WORLD} | {c for _, c in self.moving} | {t.child for t in self.static} | \
             {p for p, _ in self.moving} | {t.parent for t in self.static}
 
-    def values(self, data: mujoco.MjData) -> np.ndarray:
-        """The moving transforms at ``data``'s kinematics (``mj_kinematics`` done): per
-        transform translation (3) then rotation (x, y, z, w), flat, float64."""
+    def values(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """The moving transforms at ``data``'s state: per transform translation (3) then
+        rotation (x, y, z, w), flat, float64."""
+        if self.from_angles:
+            qpos = data.qpos
+            half = qpos.take(self._angles) * 0.5 - self._phase  # h, h - pi/2
+            return np.concatenate((np.cos(half), qpos.take(self._qpos))) @ self._weights \
+                + self._offset
+        mujoco.mj_kinematics(model, data)
         parents, children = self._parents, self._children
         rotation = data.xmat[parents].reshape(-1, 3, 3)
         out = np.empty((len(children), VALUES_PER_TRANSFORM))

@@ -470,10 +470,10 @@ class Plant:
     def link_transforms(self) -> np.ndarray:
         """The moving links' transforms of ``frames`` at the current sim time, from the true
         state (``Frames.values``): /tf's numbers, one function for the node and the embedded
-        runner. (After a step MuJoCo's link poses are those of the step's start: its
-        kinematics is run again on the state now, which the next step recomputes alike.)"""
-        mujoco.mj_kinematics(self.model, self.data)
-        return self.frames.values(self.data)
+        runner. (Where MuJoCo's kinematics is read, it is run again on the state now -- after
+        a step its link poses are those of the step's start --, which the next step
+        recomputes alike.)"""
+        return self.frames.values(self.model, self.data)
 
     def motor_speed(self) -> np.ndarray:
         """True motor shaft speeds [rad/s] (for tests; controllers use the encoder)."""

@@ -3,6 +3,7 @@ environment's markers, and the embedded runner's bags that hold them (no ROS nee
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -36,6 +37,7 @@ def test_tf_composes_to_mujocos_link_poses_and_equals_the_urdfs_kinematics(robot
         qpos = random_configuration(plant.model, rng)
         plant.data.qpos[:] = qpos
         values = plant.link_transforms().reshape(-1, 7)
+        mujoco.mj_kinematics(plant.model, plant.data)  # MuJoCo's own link poses
         pin.framesForwardKinematics(model, data, pinocchio_configuration(model, plant.model,
                                                                          qpos))
         world = {'world': pin.SE3.Identity()}
@@ -55,6 +57,22 @@ def test_tf_composes_to_mujocos_link_poses_and_equals_the_urdfs_kinematics(robot
                         float(np.abs(world[child].rotation
                                      - plant.data.xmat[body].reshape(3, 3)).max()))
     assert worst <= 1e-9
+
+
+@pytest.mark.parametrize('robot', ['two_link_arm', 'arm7', 'flexible_joint'])
+def test_the_joint_angle_form_equals_mujocos_kinematics_form(robot):
+    """The two ways Frames computes /tf (from the angles; from MuJoCo's xpos and xquat, for
+    models whose joints are not one at each body's origin) agree to 1e-12."""
+    plant = Plant({'robot': robot})
+    rng = np.random.default_rng(7)
+    assert plant.frames.from_angles
+    for _ in range(20):
+        plant.data.qpos[:] = random_configuration(plant.model, rng)
+        fast = plant.link_transforms()
+        plant.frames.from_angles = False
+        read = plant.link_transforms()
+        plant.frames.from_angles = True
+        assert np.abs(fast - read).max() <= 1e-12
 
 
 def test_recording_the_frames_changes_no_number_of_the_run(tmp_path):
