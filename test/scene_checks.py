@@ -59,9 +59,15 @@ def check_scene_bag(bag: Path, config: Path) -> dict[str, list[Any]]:
     assert statics, 'no /tf_static'
     named = {(t.header.frame_id, t.child_frame_id) for m in statics for t in m.transforms}
     assert named == {(s.parent, s.child) for s in plant.frames.static}
-    ticks = [_ns(m.header.stamp) for m in found[msgs.TOPIC_JOINT_STATES]]
     tf = found[msgs.TOPIC_TF]
-    assert sorted({_ns(t.header.stamp) for m in tf for t in m.transforms}) == sorted(set(ticks))
+    assert tf, 'no /tf'
+    # (a recorder stopped while the graph ran may hold one of the last tick's messages)
+    last = min(max(_ns(m.header.stamp) for m in found[msgs.TOPIC_JOINT_STATES]),
+               max(_ns(m.transforms[0].header.stamp) for m in tf))
+    ticks = [_ns(m.header.stamp) for m in found[msgs.TOPIC_JOINT_STATES]
+             if _ns(m.header.stamp) <= last]
+    assert sorted({_ns(t.header.stamp) for m in tf for t in m.transforms
+                   if _ns(t.header.stamp) <= last}) == sorted(set(ticks))
     for message in tf:  # one stamp per message: the tick's
         assert len({_ns(t.header.stamp) for t in message.transforms}) == 1
         named |= {(t.header.frame_id, t.child_frame_id) for t in message.transforms}
@@ -71,7 +77,8 @@ def check_scene_bag(bag: Path, config: Path) -> dict[str, list[Any]]:
     assert found[msgs.TOPIC_ENVIRONMENT], f'no {msgs.TOPIC_ENVIRONMENT}'
     arrows = found[msgs.TOPIC_WRENCH_MARKER]
     if plant.description.has_ft_sensor:
-        assert sorted({_ns(m.header.stamp) for m in arrows}) == sorted(set(ticks))
+        assert sorted({_ns(m.header.stamp) for m in arrows if _ns(m.header.stamp) <= last}) \
+            == sorted(set(ticks))
         assert {m.header.frame_id for m in arrows} == {plant.description.ft_frame} <= links
     else:
         assert not arrows

@@ -50,6 +50,9 @@ RECORDED = [('pid_step.yaml', 'joint_pid_controller', 1.0),
             ('two_link_wall.yaml', 'joint_pd_controller', 0.5)]
 
 
+# what a viewer draws (the README's recipe records them too)
+SCENE_TOPICS = ['/tf', '/tf_static', '/robot_description', '/sim_bridge/plant_description',
+                '/sim_bridge/environment', '/sim_bridge/wrench_marker']
 RECORDERS = ['recorder', pytest.param('ros2 bag record', marks=pytest.mark.rosbag2)]
 
 
@@ -58,10 +61,12 @@ RECORDERS = ['recorder', pytest.param('ros2 bag record', marks=pytest.mark.rosba
 def test_bags_recorded_from_the_graph_replay_exactly(ros_graph, tmp_path, recorder, config,
                                                      controller, seconds):
     """Our recorder or ``ros2 bag record -s mcap``, started before the graph: the bag replays
-    within 1e-9 from t = 0, every tick, nothing duplicated or unpaired."""
+    within 1e-9 from t = 0, every tick, nothing duplicated or unpaired; and it opens as a
+    scene (the URDF, the frames of every tick, the markers: scene_checks)."""
     from robot_control.replay import replay
+    from scene_checks import check_scene_bag
     topics = ['/joint_states', '/motor_voltage', '/wrench', '/sim_bridge/applied_voltage',
-              f'/{controller}/desired', f'/{controller}/state']
+              f'/{controller}/desired', f'/{controller}/state', *SCENE_TOPICS]
     if recorder == 'recorder':
         bag = tmp_path / 'recorder.mcap'
         process = ros_graph.start('robot_control.nodes.recorder', '-p', f'output:={bag}',
@@ -76,7 +81,8 @@ def test_bags_recorded_from_the_graph_replay_exactly(ros_graph, tmp_path, record
     ros_graph.start('sim_bridge.node', *params(config), *paused)
     ros_graph.start(f'robot_control.nodes.{controller}', *params(config))
     if paused:  # it subscribes as discovery finds the topics; sim_bridge waits, paused
-        present = [t for t in topics if t != '/wrench' or 'wall' in config]
+        present = [t for t in topics if t not in ('/wrench', '/sim_bridge/wrench_marker')
+                   or 'wall' in config]
         ros_graph.spin_until(lambda: ros_graph.log('rosbag').count('Subscribed to topic')
                              >= len(present), 30, 'ros2 bag record to subscribe')
         assert ros_graph.call(SetBool, '/sim_bridge/pause', SetBool.Request(data=False)).success
@@ -89,6 +95,7 @@ def test_bags_recorded_from_the_graph_replay_exactly(ros_graph, tmp_path, record
     assert (report.skipped, report.duplicates, report.unpaired, report.repeats,
             report.missing_topics, report.irregular_steps) == ({}, {}, {}, {}, (), 0), \
         report.lines()
+    check_scene_bag(bag, CONFIG / config)
 
 
 def test_reset_mid_run_equals_a_fresh_run(ros_graph):

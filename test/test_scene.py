@@ -153,3 +153,28 @@ def test_the_environment_is_drawn_where_the_plant_puts_it():
     for message in markers:  # every marker encodes (a MarkerArray the bag holds)
         assert message['header']['frame_id'] == 'world'
     cdr(msgs.MARKER_ARRAY, {'markers': markers})
+
+
+def test_the_foxglove_layout_names_what_the_two_link_wall_bag_holds(tmp_path):
+    """docs/foxglove_layout.json: a 3D panel on the URDF topic and the markers, plots of the
+    joint error, the voltages and the force -- every topic it names is in the bag."""
+    import json
+    import re
+
+    from conftest import REPO
+    from scene_checks import read_topics
+    layout = json.loads((REPO / 'docs' / 'foxglove_layout.json').read_text())
+    panels = layout['configById']
+    assert {name.split('!')[0] for name in panels} == {'3D', 'Plot'}
+    named = set(panels['3D!scene']['topics'])
+    named |= {layer['topic'] for layer in panels['3D!scene']['layers'].values()
+              if 'topic' in layer}
+    for name, panel in panels.items():
+        for path in panel.get('paths', ()):
+            named.add(re.match(r'(/[\w/]+?)\.', path['value']).group(1))
+    bag = tmp_path / 'wall.mcap'
+    run(load_scenario(CONFIG / 'two_link_wall.yaml'), 0.01, record=bag)
+    found = read_topics(bag, named)
+    assert all(found[topic] for topic in named), [t for t in named if not found[t]]
+    state = found['/joint_pd_controller/state'][0]
+    assert list(state.name[:2]) == ['error.0', 'error.1']  # what the error plot shows
