@@ -7,9 +7,9 @@ The tree is the URDF's (sim_bridge/urdf.py), link names = the MJCF's body and si
   robot is. Where every such body has one hinge or slide at its origin (every shipped robot)
   the transform is the joint's own: the body's pose in its parent (``body_pos``,
   ``body_quat``) then the rotation about, or the shift along, the axis by the joint's
-  ``qpos`` -- linear in (cos q/2, sin q/2, q), so one matrix product gives every transform
-  (a tick's few numpy calls: ~10 us, where the same from MuJoCo's ``xpos``/``xquat`` took
-  15 calls and ~85 us on this machine). Otherwise they are read from MuJoCo's kinematics of
+  ``qpos`` -- linear in (cos q/2, sin q/2, 1, q), so one matrix product gives every
+  transform (four numpy calls a tick, where the same from MuJoCo's ``xpos``/``xquat`` took
+  15, ~85 us on a loaded machine). Otherwise they are read from MuJoCo's kinematics of
   the state (``data.xpos``, ``data.xquat``; ``mj_kinematics`` first), and a body whose joints
   the URDF splits into intermediate links (several joints, or one anchored off the body's
   origin) gets one transform, parent to body: its massless intermediate links have no
@@ -87,8 +87,8 @@ class Frames:
         self.from_angles = self._linear_in_the_angles(model, children)
 
     def _linear_in_the_angles(self, model: mujoco.MjModel, children: list[int]) -> bool:
-        """Set up values = (cos q/2, sin q/2, q) W + T0 where each moving body has one hinge
-        or slide at its origin (False otherwise)."""
+        """Set up values = (cos q/2, sin q/2, 1, q) W where each moving body has one hinge or
+        slide at its origin (False otherwise)."""
         hinge, slide = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
         n = len(children)
         joints = [int(model.body_jntadr[b]) for b in children]
@@ -117,8 +117,16 @@ class Frames:
                       w * az + x * ay - y * ax, -x * ax - y * ay - z * az)
             self._weights[i, at + 3:at + 7] = (x, y, z, w)
             self._weights[n + i, at + 3:at + 7] = turned
-        self._phase = np.r_[np.zeros(n), np.full(n, np.pi / 2)]
-        self._angles = np.r_[self._qpos, self._qpos]
+        # (cos h, sin h) of every hinge, then 1 -- as cos(A qpos - phase) --, and q of every
+        # slide: only hinges (every shipped robot) make it cos(A qpos - phase) W, four numpy
+        # calls a tick
+        self._hinges_only = not any(int(model.jnt_type[j]) == slide for j in joints)
+        self._select = np.zeros((2 * n + 1, model.nq))
+        for i, address in enumerate(self._qpos):
+            self._select[i, address] = self._select[n + i, address] = 0.5
+        self._phase = np.r_[np.zeros(n), np.full(n, np.pi / 2), 0.0]
+        self._weights = np.vstack([self._weights[:2 * n], self._offset]
+                                  + ([] if self._hinges_only else [self._weights[2 * n:]]))
         return True
 
     @property
@@ -132,9 +140,10 @@ class Frames:
         rotation (x, y, z, w), flat, float64."""
         if self.from_angles:
             qpos = data.qpos
-            half = qpos.take(self._angles) * 0.5 - self._phase  # h, h - pi/2
-            return np.concatenate((np.cos(half), qpos.take(self._qpos))) @ self._weights \
-                + self._offset
+            terms = np.cos(self._select @ qpos - self._phase)  # cos h, cos(h - pi/2), 1
+            if self._hinges_only:
+                return terms @ self._weights
+            return np.concatenate((terms, qpos.take(self._qpos))) @ self._weights
         mujoco.mj_kinematics(model, data)
         parents, children = self._parents, self._children
         rotation = data.xmat[parents].reshape(-1, 3, 3)

@@ -178,3 +178,54 @@ def test_the_foxglove_layout_names_what_the_two_link_wall_bag_holds(tmp_path):
     assert all(found[topic] for topic in named), [t for t in named if not found[t]]
     state = found['/joint_pd_controller/state'][0]
     assert list(state.name[:2]) == ['error.0', 'error.1']  # what the error plot shows
+
+
+SLIDE_AND_HINGE = '''
+<mujoco>
+  <worldbody>
+    <body name="cart" pos="0.1 0.2 0.3" quat="0.9 0.1 0.3 0.2">
+      <joint name="rail" type="slide" axis="0.3 0.4 0.5" range="-1 1"/>
+      <geom type="box" size="0.1 0.1 0.1" mass="1"/>
+      <body name="pole" pos="0 0.1 0.2" quat="0.7 0.1 0 0.7">
+        <joint name="swing" type="hinge" axis="1 0 0.5"/>
+        <geom type="capsule" fromto="0 0 0 0 0 0.5" size="0.02" mass="0.5"/>
+        <body name="wobbly">
+          <joint name="twist" type="hinge" pos="0 0 0.1" axis="0 1 0"/>
+          <geom type="sphere" size="0.05" mass="0.1"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+'''
+
+
+def test_a_slide_and_a_joint_off_the_bodys_origin_are_placed_as_mujoco_places_them():
+    """A slide takes the joint-angle form; a joint anchored off its body's origin makes the
+    model's frames come from MuJoCo's kinematics: either way the links land on MuJoCo's."""
+    from sim_bridge.frames import Frames
+    model = mujoco.MjModel.from_xml_string(SLIDE_AND_HINGE)
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(3)
+    for drop in (False, True):  # with and without the off-origin joint
+        frames = Frames(model)
+        if drop:  # (only the first two bodies: slide and hinge at their origins)
+            frames._children, frames._parents = frames._children[:2], frames._parents[:2]
+            frames.moving = frames.moving[:2]
+            assert frames._linear_in_the_angles(model, list(frames._children))
+            frames.from_angles = True
+        else:
+            assert not frames.from_angles
+        for _ in range(10):
+            data.qpos[:] = rng.uniform(-1.0, 1.0, model.nq)
+            values = frames.values(model, data).reshape(-1, 7)
+            mujoco.mj_kinematics(model, data)
+            for (parent, child), v in zip(frames.moving, values):
+                p, c = model.body(parent).id, model.body(child).id
+                rotation = data.xmat[p].reshape(3, 3)
+                expected = rotation.T @ (data.xpos[c] - data.xpos[p])
+                assert np.abs(v[:3] - expected).max() <= 1e-12
+                got = np.zeros(9)
+                mujoco.mju_quat2Mat(got, np.r_[v[6], v[3:6]])
+                assert np.abs(rotation @ got.reshape(3, 3) - data.xmat[c].reshape(3, 3)
+                              ).max() <= 1e-12
