@@ -65,7 +65,7 @@ def test_ros2_launch_runs_a_scenario_and_records_a_bag_that_replays_exactly(work
     from robot_control.replay import replay
     bag = workspace / 'launch.mcap'
     launch = ros_shell(workspace, f'ros2 launch robot_control sim.launch.py scenario:=pid_step '
-                       f'record:=true bag:={bag}', next_domain())
+                       f'record:=true bag:={bag} rsp:=true', next_domain())
     deadline = time.monotonic() + 120
     recorded = 0.0  # the bag is complete after every chunk: wait for sim time, not wall time
     try:
@@ -91,6 +91,14 @@ def test_ros2_launch_runs_a_scenario_and_records_a_bag_that_replays_exactly(work
     assert contents.topic('/joint_states')[0].stamp_ns == 0  # recorded from the first step on
     report = replay(bag, REPO / 'config' / 'pid_step.yaml')
     assert report.ok and report.ticks >= 1000, report.lines()
+    # rsp:=true: robot_state_publisher draws the robot from joint_states (at its 20 Hz of
+    # stamps), sim_bridge's own /tf (every tick) is off; the URDF is in the bag
+    from scene_checks import read_topics
+    scene = read_topics(bag, {'/tf', '/robot_description'})
+    assert scene['/robot_description'] and scene['/robot_description'][0].data.startswith(
+        '<?xml'), output[-3000:]
+    assert 0 < len(scene['/tf']) < report.ticks / 10, len(scene['/tf'])
+    assert {t.child_frame_id for m in scene['/tf'] for t in m.transforms} == {'link1'}
     assert (report.skipped, report.duplicates, report.unpaired, report.repeats,
             report.missing_topics) == ({}, {}, {}, {}, ()), report.lines()
     if HAVE_ROSBAG2:  # the recorder node's bag, as ros2 bag sees it
