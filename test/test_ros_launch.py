@@ -120,10 +120,12 @@ def test_ros2_bag_info_and_play_accept_the_embedded_bag(workspace, tmp_path):
     output, _ = info.communicate(timeout=60)
     assert info.returncode == 0, output
     text = ' '.join(output.split())  # whitespace-insensitive
-    assert 'Messages: 1200' in text, output  # 6 topics x 200 ticks
+    assert 'Messages: 1604' in text, output  # 8 topics x 200 ticks, 4 latched once
     assert 'ROS Distro: jazzy' in text, output  # (the rosbag2 metadata record)
     for line in ('/joint_states | Type: sensor_msgs/msg/JointState | Count: 200',
-                 '/wrench | Type: geometry_msgs/msg/WrenchStamped | Count: 200'):
+                 '/wrench | Type: geometry_msgs/msg/WrenchStamped | Count: 200',
+                 '/tf | Type: tf2_msgs/msg/TFMessage | Count: 200',
+                 '/robot_description | Type: std_msgs/msg/String | Count: 1'):
         assert line in text, output
     play = ros_shell(workspace, f'ros2 bag play {bag}', next_domain())
     output, _ = play.communicate(timeout=60)
