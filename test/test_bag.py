@@ -38,7 +38,10 @@ def test_bag_opens_in_rosbags_with_jazzy_types(tmp_path, scenario):
                 last = (timestamp, reader.deserialize(raw, connection.msgtype))
     assert counts == {'/joint_states': ticks, '/motor_voltage': ticks, '/wrench': ticks,
                       '/joint_pd_controller/desired': ticks, '/joint_pd_controller/state': ticks,
-                      '/sim_bridge/applied_voltage': ticks}
+                      '/sim_bridge/applied_voltage': ticks, '/tf': ticks,
+                      '/sim_bridge/wrench_marker': ticks, '/robot_description': 1,
+                      '/sim_bridge/plant_description': 1, '/tf_static': 1,
+                      '/sim_bridge/environment': 1}
     assert types['/wrench'] == msgs.WRENCH_STAMPED
     timestamp, message = last
     assert timestamp == msgs.nanoseconds(log.time[-1])  # sim time, not wall time
@@ -99,7 +102,7 @@ def test_every_writer_leaves_rosbag2_metadata_with_the_distro_and_true_counts(tm
     run(scenario, 0.05, record=embedded)  # (the block writer)
     metadata = _rosbag2_metadata(embedded)
     assert metadata['ros_distro'] == 'jazzy' and metadata['version'] == 9
-    assert metadata['message_count'] == 6 * 50
+    assert metadata['message_count'] == 8 * 50 + 4  # 8 per-tick topics, 4 latched
     assert _counts(metadata)[msgs.TOPIC_JOINT_STATES] == (msgs.JOINT_STATE, 50)
     assert metadata['duration']['nanoseconds'] == 49_000_000
     for writer_class in (BagWriter, RawBagWriter):

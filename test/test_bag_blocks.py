@@ -172,6 +172,9 @@ def test_a_recorded_run_holds_every_tick_of_every_topic(tmp_path, name):
     ticks = len(log.time)
     for topic, messages in contents.messages.items():
         stamps = [m.stamp_ns for m in messages]
+        if topic in msgs.LATCHED_TOPICS:  # sent once, at the first tick's time
+            assert stamps == [0], topic
+            continue
         assert len(stamps) == ticks and stamps == sorted(stamps), topic
     states = contents.topic(msgs.TOPIC_JOINT_STATES)
     assert np.array_equal([m.message.position for m in states], log.position)
