@@ -396,6 +396,21 @@ def iter_bag(path: str | Path, contents: BagContents) -> Iterator[BagMessage]:
     contents.problem = '; '.join(problems)
 
 
+def plant_description_of_bag(path: str | Path) -> Any:
+    """The plant's RobotDescription a bag carries, or None: from sim_bridge's plant
+    description topic, or -- in a bag written before the URDF took ``/robot_description`` --
+    from the JSON once published there."""
+    from robot_control import messages as msgs
+    from robot_control.model import description_from_json
+    contents = read_bag(path)
+    for topic in (msgs.TOPIC_PLANT_DESCRIPTION, msgs.TOPIC_ROBOT_DESCRIPTION):
+        for message in contents.topic(topic):
+            text = message.message.data
+            if text.lstrip().startswith('{'):  # (the URDF is XML)
+                return description_from_json(text)
+    return None
+
+
 def bag_topics(path: str | Path) -> dict[str, int]:
     """Messages per topic: from the summary of each file when it has one (no message is
     read), else by reading the file."""

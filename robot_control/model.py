@@ -125,7 +125,8 @@ def _read_only(values: list[float]) -> np.ndarray:
 
 
 def description_to_json(robot: RobotDescription) -> str:
-    """The description as JSON (published latched on /robot_description by sim_bridge)."""
+    """The description as JSON (published latched on /sim_bridge/plant_description by
+    sim_bridge; on /robot_description before the URDF took that topic)."""
     data = asdict(robot)
     data['motors'] = [asdict(m) for m in robot.motors]
     return json.dumps(data)

@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from conftest import CONFIG
+from conftest import CONFIG, DATA
 from robot_control import messages as msgs
 from robot_control.bag_blocks import cdr
 from robot_control.runner import run
@@ -229,3 +229,21 @@ def test_a_slide_and_a_joint_off_the_bodys_origin_are_placed_as_mujoco_places_th
                 mujoco.mju_quat2Mat(got, np.r_[v[6], v[3:6]])
                 assert np.abs(rotation @ got.reshape(3, 3) - data.xmat[c].reshape(3, 3)
                               ).max() <= 1e-12
+
+
+def test_the_plant_description_is_read_from_new_bags_and_from_old_ones(tmp_path):
+    """A bag of ours names its plant on /sim_bridge/plant_description; one written before
+    the URDF took /robot_description carries the JSON there: both are read."""
+    from robot_control.bag import BagWriter, plant_description_of_bag
+    from robot_control.model import description_to_json
+    bag = tmp_path / 'new.mcap'
+    run(load_scenario(CONFIG / 'two_link_wall.yaml'), 0.01, record=bag)
+    plant = Plant(load_scenario(CONFIG / 'two_link_wall.yaml').sim)
+    assert plant_description_of_bag(bag) == plant.description
+    old = tmp_path / 'old.mcap'
+    with BagWriter(old) as writer:
+        writer.add_topic(msgs.TOPIC_ROBOT_DESCRIPTION, msgs.STRING)
+        writer.write(msgs.TOPIC_ROBOT_DESCRIPTION,
+                     msgs.string(description_to_json(plant.description)), 0)
+    assert plant_description_of_bag(old) == plant.description
+    assert plant_description_of_bag(DATA / 'golden_single_link_pd.mcap') is None  # neither
