@@ -8,6 +8,7 @@
     robot-control urdf ROBOT [-o FILE]
     robot-control video BAG [-o OUT.mp4|.gif|.png] [--params CONFIG.yaml] [--at S] [--size WxH]
     robot-control study STUDY.yaml --out RESULTS.parquet | study show | study plot
+    robot-control tune TUNE.yaml --out DIR [--engine pool|ray] [--workers N] [--resume]
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ PLAN_TRACKING_TOLERANCE = 0.05  # rad: `plan --run` off the path by more: it did
 LOG_ROWS = 20_000  # what the plot and the summary keep of a long run (memory stays flat)
 DESIGN_ZETA = 0.7  # analyze --omega-n without --zeta
 LONGEST_RUN = 2**31 - 1  # s: the last sim time a ROS stamp holds (builtin_interfaces/Time.sec)
+PROBE_TICKS = 1000  # a recorded run this long measures the bytes a tick of the bag takes
+LARGE_BAG = 1 << 30  # bytes: a bag estimated larger is announced before the run
 
 
 def _writable(path: Path, what: str, inputs: Mapping[Path, str] | None = None,
@@ -93,7 +96,36 @@ def _scenario(path: str) -> Scenario:
     if issubclass(law, ModelBasedController) and flexible:
         raise ConfigError(f'{path}: {name}: robot {robot.name!r} is not rigid (eq 55 needs '
                           'q = the link joints)')
+    _check_sections(path, scenario, robot.n_joints)
     return scenario
+
+
+def _check_sections(path: str, scenario: Scenario, n_joints: int) -> None:
+    """The recorder and planner sections checked against their nodes' ParamSpecs (what
+    ``ros2 run`` with this file would refuse), whichever command reads the file."""
+    from robot_control.bag import RECORDER_PARAMETERS
+    from robot_control.planning.request import resolve
+    from robot_control.scenario import PLANNER_SECTION, RECORDER_SECTION
+    try:
+        if RECORDER_SECTION in scenario.extra:
+            RECORDER_PARAMETERS.resolve(dict(scenario.extra[RECORDER_SECTION]),
+                                        where=RECORDER_SECTION)
+        if PLANNER_SECTION in scenario.extra:
+            resolve(scenario.extra[PLANNER_SECTION], n_joints)
+    except RobotControlError as error:
+        raise ConfigError(f'{path}: {error}') from None
+
+
+def recorder_output(scenario: Scenario) -> str | None:
+    """Where the scenario's recorder section says to write the bag (its ``output``, the
+    recorder node's default when the section leaves it out); None without a section."""
+    from robot_control.bag import RECORDER_PARAMETERS
+    from robot_control.scenario import RECORDER_SECTION
+    if RECORDER_SECTION not in scenario.extra:
+        return None
+    values = RECORDER_PARAMETERS.resolve(dict(scenario.extra[RECORDER_SECTION]),
+                                         where=RECORDER_SECTION)
+    return str(values['output'])
 
 
 def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
@@ -114,6 +146,50 @@ def _check_run_outputs(args: argparse.Namespace, period: float) -> None:
         _plot_output(Path(args.plot), '--plot', config)
     if args.record and args.plot and same_file(args.record, args.plot):
         raise ConfigError(f'--record and --plot are the same file ({args.record})')
+    if args.video:
+        from robot_control.video import check_output
+        _writable(Path(args.video), '--video', config)
+        check_output(args.video)
+        for other, flag in ((args.record, '--record'), (args.plot, '--plot')):
+            if other and same_file(other, args.video):
+                raise ConfigError(f'--video and {flag} are the same file ({args.video})')
+
+
+def _size(count: float) -> str:
+    """Bytes for a person: '1.6 TB', '300 kB' (powers of 1000, as df -H)."""
+    for unit, scale in (('TB', 1e12), ('GB', 1e9), ('MB', 1e6), ('kB', 1e3)):
+        if count >= scale:
+            return f'{count / scale:.3g} {unit}'
+    return f'{count:.0f} B'
+
+
+def _check_bag_size(args: argparse.Namespace, scenario: Scenario, period: float) -> None:
+    """Refuse, before the run, a recording the free disk cannot hold; announce a large one.
+    The bytes a tick takes are measured, not guessed: the scenario recorded for PROBE_TICKS
+    ticks by the same writer (to a temporary directory), its size over its ticks (the bag's
+    fixed part included: an estimate on the high side) times the run's ticks. Runs of fewer
+    than 4 x PROBE_TICKS ticks are not probed (a few MB at most)."""
+    import shutil
+    from robot_control.runner import run
+    ticks = int(round(args.duration / period))
+    if ticks <= 4 * PROBE_TICKS:
+        return
+    with tempfile.TemporaryDirectory(prefix='robot-control-probe-') as folder:
+        probe = Path(folder) / 'probe.mcap'
+        probed = run(scenario, PROBE_TICKS * period, record=probe)
+        per_tick = probe.stat().st_size / max(probed.ticks, 1)  # (a fault may end it early)
+    estimate = per_tick * ticks
+    target = Path(os.path.realpath(args.record)).parent
+    while not target.exists():
+        target = target.parent
+    free = shutil.disk_usage(target).free
+    how = (f'{ticks} ticks x {per_tick:.0f} B a tick, measured on a {PROBE_TICKS}-tick '
+           'recording')
+    if estimate > free:
+        raise ConfigError(f'--record {args.record}: the bag would take about '
+                          f'{_size(estimate)} ({how}); {target} has {_size(free)} free')
+    if estimate > LARGE_BAG:
+        print(f'bag: about {_size(estimate)} estimated ({how}; {_size(free)} free)')
 
 
 def _file_identity(path: str) -> tuple[int, int, int] | None:
@@ -132,16 +208,29 @@ def _run(args: argparse.Namespace) -> int:
     if args.record:  # the bag's writer process starts while this one loads the scenario
         from robot_control.bag_blocks import start_writer_process
         start_writer_process()
+    if args.video:  # (before MuJoCo is imported: it reads MUJOCO_GL once; where no OpenGL
+        # renders, one line says what to install -- before the run, not after it)
+        from robot_control.video import INSTALL_HINT, VideoUnavailable, renders, select_gl
+        chosen = os.environ.get('MUJOCO_GL')  # (the user's: select_gl does not probe it)
+        backend = select_gl()
+        if chosen and not renders(backend):
+            raise VideoUnavailable(f'MUJOCO_GL={backend} cannot render here; {INSTALL_HINT}')
     scenario = _scenario(args.config)
     sim = sim_parameters(scenario)
     if sim['mode'] != 'lockstep':
         raise ConfigError(f'{args.config}: sim_bridge mode={sim["mode"]!r}: the embedded runner '
                           'runs lockstep only (realtime pacing needs the ROS graph: ros2 launch '
                           'robot_control sim.launch.py mode:=realtime)')
+    if not args.record:  # the file's recorder section records as the graph's recorder does
+        args.record = recorder_output(scenario)
     _check_run_outputs(args, sim['control_period'])
+    if args.record:
+        _check_bag_size(args, scenario, sim['control_period'])
     before = _file_identity(args.record) if args.record else None
     try:
-        log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS)
+        log = run(scenario, args.duration, record=args.record, max_log_rows=LOG_ROWS,
+                  warn=lambda line: print(f'robot-control: warning: {line}', file=sys.stderr,
+                                          flush=True))
     except KeyboardInterrupt:  # (the runner has closed the bag: complete up to here)
         bag = ''
         if args.record and _file_identity(args.record) not in (None, before):
@@ -155,6 +244,8 @@ def _run(args: argparse.Namespace) -> int:
     ran = f' (stopped after {log.ticks} of {ticks} ticks)' if log.ticks < ticks else ''
     print(f'ran {scenario.controller_name} on {scenario.sim.get("robot", "single_link")} for '
           f'{args.duration:g} s of sim time ({ticks} ticks){ran}')
+    for at, left, taken in log.switches:
+        print(f'switch at t={at:.6f} s: the drives from {left} to {taken} (bumpless)')
     state = log.final_state
     if 'position_error' in state:  # task space: the tool's error, not the joints'
         print('final tool position error x - x_d [m]: '
@@ -173,6 +264,11 @@ def _run(args: argparse.Namespace) -> int:
         print(f'bag:  {Path(args.record).resolve()}')
     if args.plot:
         print(f'plot: {plot_run(log, args.plot, Path(args.config).stem).resolve()}')
+    if args.video:  # from the run's own log: no bag needed
+        from robot_control.video import render_tracks, tracks_of_log
+        positions, wrench = tracks_of_log(log)
+        for line in render_tracks(positions, wrench, args.video, scenario).lines():
+            print(f'video: {line}')
     if log.fault:
         print(f'robot-control: fault: {log.fault}', file=sys.stderr)
     if log.recording_error:  # (the run went on; the writer removed the unfinished bag)
@@ -209,8 +305,11 @@ def _plot(args: argparse.Namespace) -> int:
     if args.scenario:
         inputs[Path(args.scenario)] = 'the parameter file'
     _plot_output(output, '--output', {bag: 'the bag', **inputs})
-    for line in plot_bag(bag, output, scenario, args.joint).lines():
+    result = plot_bag(bag, output, scenario, args.joint)
+    for line in result.lines():
         print(line)
+    for line in result.warnings:  # (after the summary: the last word the user sees)
+        print(f'robot-control: warning: {line}', file=sys.stderr)
     return 0
 
 
@@ -366,6 +465,11 @@ def _study(args: argparse.Namespace) -> int:
     return study_main((['-h'] if args.study_help else []) + args.arguments)
 
 
+def _tune(args: argparse.Namespace) -> int:
+    from robot_control.tune.cli import main as tune_main
+    return tune_main((['-h'] if args.tune_help else []) + args.arguments)
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line."""
     top = argparse.ArgumentParser(prog='robot-control', description=__doc__.splitlines()[0])
@@ -373,9 +477,13 @@ def parser() -> argparse.ArgumentParser:
     run_p = sub.add_parser('run', help='run a scenario (plant + controller) in lockstep')
     run_p.add_argument('config', help='ROS 2 parameter file (config/*.yaml)')
     run_p.add_argument('--duration', type=float, default=2.0, help='sim seconds (default 2)')
-    run_p.add_argument('--record', help='write an MCAP bag here (as OUT.partial-PID until it '
-                       'is complete: a crash leaves that file, bag recover completes it)')
+    run_p.add_argument('--record', help="write an MCAP bag here (default: the file's "
+                       'recorder.output, where it has a recorder section; as OUT.partial-PID '
+                       'until it is complete: a crash leaves that file, bag recover completes '
+                       'it)')
     run_p.add_argument('--plot', help='write a PNG plot here')
+    run_p.add_argument('--video', help='render the run here with MuJoCo, offscreen (.mp4, .gif '
+                       'or a .png still of the end; as robot-control video)')
     run_p.set_defaults(func=_run)
     robots_p = sub.add_parser('robots', help='list the robots')
     robots_p.set_defaults(func=_robots)
@@ -446,6 +554,12 @@ def parser() -> argparse.ArgumentParser:
     study_p.add_argument('-h', '--help', action='store_true', dest='study_help')
     study_p.add_argument('arguments', nargs=argparse.REMAINDER)
     study_p.set_defaults(func=_study)
+    tune_p = sub.add_parser('tune', add_help=False, help='search gains with Optuna inside the '
+                            "controller's stability check (robot-control tune -h; "
+                            'docs/tuning.md)')
+    tune_p.add_argument('-h', '--help', action='store_true', dest='tune_help')
+    tune_p.add_argument('arguments', nargs=argparse.REMAINDER)
+    tune_p.set_defaults(func=_tune)
     return top
 
 

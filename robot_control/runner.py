@@ -16,8 +16,9 @@ import numpy as np
 
 from robot_control import messages as msgs
 from robot_control.bag_blocks import TickBagProcess, start_writer_process
-from robot_control.controllers import Controller
-from robot_control.errors import CommandError
+from robot_control.controllers import CONTROLLERS, Controller
+from robot_control.controllers.base import Desired
+from robot_control.errors import CommandError, ConfigError
 from robot_control.scenario import Scenario
 from robot_control.scenario import controller_class as law_class
 from robot_control.signals import Measurement, ReferenceSample
@@ -41,12 +42,21 @@ class RunLog:
     estimate: list[np.ndarray] = field(default_factory=list)
     estimate_names: tuple[str, ...] = ()
     estimate_truth: np.ndarray | None = None
+    # a task-space law's tool position error x - x_d [m] and a force law's F_d - F_e per row
+    # (its ~/state position_error, force_error): what the plot's error panels draw
+    task_error: list[np.ndarray] = field(default_factory=list)
+    force_error: list[np.ndarray] = field(default_factory=list)
     rejected_commands: int = 0
     ticks: int = 0  # ticks run (every one, also those the log leaves out)
     measurement_faults: int = 0  # ticks the controller got a non-finite measurement
     fault: str = ''  # why the run stopped early (the simulation diverged), '' otherwise
     recording_error: str = ''  # why the recording failed (then no bag is left)
+    warnings: list[str] = field(default_factory=list)  # said during the run (robot_control.reach)
     final_state: dict[str, np.ndarray] = field(default_factory=dict)  # the last ~/state
+    # several controllers (robot_control.switching): each one's command per row (what it
+    # answered; only the owner's is applied) and the switches made, (time, from, to)
+    commands: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    switches: list[tuple[float, str, str]] = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every column as a numpy array."""
@@ -56,6 +66,9 @@ class RunLog:
             out['wrench'] = np.asarray(self.wrench)
         if self.estimate:
             out['estimate'] = np.asarray(self.estimate)
+        for name in ('task_error', 'force_error'):
+            if getattr(self, name):
+                out[name] = np.asarray(getattr(self, name))
         return out
 
 
@@ -96,12 +109,12 @@ class BagRecorder:
         # (no file under ``path`` until the bag is complete: the writer process writes it as
         # NAME.partial-PID and renames it at the end; a failed recording leaves neither)
 
-    def _messages(self, measurement: Measurement, reference: Any, command: np.ndarray,
+    def _messages(self, measurement: Measurement, reference: Desired, command: np.ndarray,
                   state: Mapping[str, np.ndarray], transforms: np.ndarray | None
                   ) -> list[tuple[str, str, dict[str, Any]]]:
         """One tick as the ROS graph carries it, every message stamped t_k: wrench, applied
         volts, measurement, links' frames, the wrench's arrow (sim_bridge's order), then the
-        controller's reference sample, state and command."""
+        controller's target (``desired``: Controller.desired), state and command."""
         from sim_bridge.markers import wrench_marker
         time, motor_names = measurement.time, self.motor_names
         out = []
@@ -123,25 +136,32 @@ class BagRecorder:
                         wrench_marker(time, self.wrench_frame, measurement.wrench)))
         return out + [
             (self.desired, msgs.JOINT_TRAJECTORY,
-             msgs.desired_point(time, self.joint_names, reference)),
+             msgs.desired_point(time, reference.names, reference.sample, reference.effort,
+                                reference.frame)),
             (self.state, msgs.JOINT_STATE, msgs.controller_state(time, state,
                                                                  self.state_names)),
             (msgs.TOPIC_MOTOR_VOLTAGE, msgs.JOINT_STATE,
              msgs.voltages(time, motor_names, command, self.source))]
 
-    def tick(self, measurement: Measurement, reference: Any, command: np.ndarray,
-             state: Mapping[str, np.ndarray], transforms: np.ndarray | None = None) -> None:
-        """Record one tick (the first one fixes every topic's message shape); ``transforms``:
-        the links' (Plant.link_transforms), where ``frames`` were given."""
+    def tick(self, measurement: Measurement, reference: Desired | ReferenceSample,
+             command: np.ndarray, state: Mapping[str, np.ndarray],
+             transforms: np.ndarray | None = None) -> None:
+        """Record one tick (the first one fixes every topic's message shape); ``reference``:
+        the law's target at this tick (Controller.desired), or a joint reference sample;
+        ``transforms``: the links' (Plant.link_transforms), where ``frames`` were given."""
         m = measurement
+        if isinstance(reference, ReferenceSample):
+            reference = Desired(self.joint_names, reference, _NO_EFFORT)
+        sample = reference.sample
         sim_bridge: tuple[Any, ...] = (m.voltage, m.position, m.velocity, m.effort)
         if self.frames is not None:
             sim_bridge += (transforms,)
         if self.wrench_frame is not None:
             assert m.wrench is not None
             sim_bridge = (m.wrench, *sim_bridge, WRENCH_SCALE * m.wrench[:3])
-        parts: tuple[Any, ...] = (*sim_bridge, reference.position, reference.velocity,
-                                  reference.acceleration, *state.values(), command)
+        parts: tuple[Any, ...] = (*sim_bridge, sample.position, sample.velocity,
+                                  sample.acceleration, reference.effort, *state.values(),
+                                  command)
         if self.bag is None:
             self._start(self._messages(m, reference, command, state, transforms), parts)
         try:  # the arrays' own bytes: contiguous float64, as a rule
@@ -197,6 +217,7 @@ class BagRecorder:
 
 
 _FLOAT64 = np.dtype(float)
+_NO_EFFORT = np.zeros(0)
 
 
 def _all_float64(state: Any, command: Any) -> bool:
@@ -222,7 +243,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
         edit: Callable | None = None,
         on_tick: Callable[[Any, Controller, int], None] | None = None,
         max_log_rows: int | None = None, trajectory: Any = None,
-        controller_class: type[Controller] | None = None) -> RunLog:
+        controller_class: type[Controller] | None = None,
+        warn: Callable[[str], None] | None = None) -> RunLog:
     """Run ``duration`` seconds of sim time; ``on_tick(plant, controller, k)`` may intervene
     (a state it writes into the plant's MjData by hand: ``plant.reset_sensors()`` after it, so
     that the next measurement is checked -- the plant vouches only for states MuJoCo stepped).
@@ -234,7 +256,17 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     a long run (the bag, when recorded, keeps every tick).
 
     ``controller_class``: a subclass of the registered class of the scenario's controller (a
-    user's own law) to run instead of it (``build``)."""
+    user's own law) to run instead of it (``build``). Several controllers (a switching
+    scenario): ``run_switching``.
+
+    A target the law does not reach (``robot_control.reach``: the error stays large and stops
+    shrinking) is said once in ``log.warnings`` and, as it happens, to ``warn``."""
+    if scenario.controllers or scenario.sim.get('switch.at'):
+        if controller_class is not None:
+            raise ConfigError('controller_class: one law replaced in a scenario of several '
+                              'controllers is not supported yet')
+        return run_switching(scenario, duration, edit, on_tick, max_log_rows, trajectory,
+                             record)
     if record:
         start_writer_process()  # (its start overlaps building the plant)
     plant, controller = build(scenario, edit, controller_class)
@@ -248,6 +280,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
         log.estimate_names = tuple(getattr(controller, 'estimated_names'))
         log.estimate_truth = getattr(controller, 'true_values')()
     frames = plant.frames.moving if plant.parameters['publish_tf'] else None
+    from robot_control.reach import monitor_for
+    monitor = monitor_for(controller)
     recorder = BagRecorder(record, scenario.controller_name, dt, robot.joint_names,
                            robot.motor_joint_names,
                            robot.ft_frame if robot.has_ft_sensor else None,
@@ -267,6 +301,12 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
             reference = controller.reference(measurement.time) if trajectory is None \
                 else ReferenceSample.of(trajectory, measurement.time)
             command = controller.step(measurement, reference, dt)
+            if monitor is not None:
+                stalled = monitor.update(measurement, reference)
+                if stalled:
+                    log.warnings.append(stalled)
+                    if warn is not None:
+                        warn(stalled)
             try:
                 plant.command(command)
             except CommandError:
@@ -275,8 +315,8 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                 if frames is not None:  # (the links where they are: after the measurement)
                     transforms = plant.link_transforms()
                 try:
-                    recorder.tick(measurement, reference, command, controller.last_state,
-                                  transforms)
+                    recorder.tick(measurement, controller.desired(measurement.time, reference),
+                                  command, controller.last_state, transforms)
                 except OSError as error:  # disk full: control goes on, the bag so far stays
                     log.recording_error = (f'recording stopped at t={measurement.time:.3f} s: '
                                            f'{error.strerror or error}')
@@ -291,6 +331,11 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                     log.wrench.append(measurement.wrench)
                 if estimating:
                     log.estimate.append(np.array(getattr(controller, 'theta_hat')))
+                state = controller.last_state
+                if 'position_error' in state:
+                    log.task_error.append(np.array(state['position_error'], dtype=float))
+                if 'force_error' in state:
+                    log.force_error.append(np.array(state['force_error'], dtype=float))
             plant.step()
             log.ticks += 1
             if plant.fault:  # latched: the plant takes no more steps, the run ends here
@@ -310,8 +355,86 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
     return log
 
 
+def run_switching(scenario: Scenario, duration: float, edit: Callable | None = None,
+                  on_tick: Callable[[Any, Controller, int], None] | None = None,
+                  max_log_rows: int | None = None, trajectory: Any = None,
+                  record: str | Path | None = None) -> RunLog:
+    """``run`` with several controllers side by side, as the ROS graph runs them: each
+    answers every tick (the same measurement), the owner's command is applied, the others
+    are on standby (overridden: what they integrate is held); the schedule of sim_bridge's
+    ``switch.at`` / ``switch.to`` hands the drives over at the first tick at or after each
+    time, the incoming law activated (bumpless) before it answers that tick. ``on_tick``
+    gets the owner. The log's rows are the owner's; ``commands`` has every controller's."""
+    from sim_bridge.plant import Plant
+    from robot_control.switching import node_name, schedule
+    if record:
+        raise ConfigError('recording a run with controller switches is not supported yet '
+                          '(the bag writer records one controller): run it without --record, '
+                          'or record the ROS graph')
+    where = str(scenario.path or 'scenario')
+    switches = schedule(scenario.sim, f'{where}: sim_bridge')
+    sections = dict(scenario.controllers) or {scenario.controller_name: scenario.controller}
+    for switch in switches:
+        if switch.to.lstrip('/') not in sections:
+            raise ConfigError(f'{where}: sim_bridge: switch.to names {switch.to}, which has no '
+                              f'section here (controllers: {", ".join(sections)})')
+    plant = Plant(scenario.sim, edit)
+    robot = plant.description
+    controllers = {node_name(name): CONTROLLERS[name](robot, values)
+                   for name, values in sections.items()}
+    owner = node_name(scenario.controller_name)
+    dt = plant.parameters['control_period']
+    ticks = int(round(duration / dt))
+    every = max(1, -(-ticks // max_log_rows)) if max_log_rows else 1
+    log = RunLog(robot.measured_names, robot.joint_names)
+    log.commands = {name: [] for name in controllers}
+    pending = list(switches)
+    for k in range(ticks):
+        if on_tick is not None:
+            on_tick(plant, controllers[owner], k)
+        measurement = plant.measure()
+        while pending and pending[0].due(measurement.time):
+            switch = pending.pop(0)
+            if switch.to != owner:
+                controllers[switch.to].activate()
+                log.switches.append((measurement.time, owner, switch.to))
+                owner = switch.to
+        answers = {}
+        for name, law in controllers.items():
+            reference = law.reference(measurement.time) if trajectory is None \
+                else ReferenceSample.of(trajectory, measurement.time)
+            answers[name] = (law.step(measurement, reference, dt), reference)
+        command, reference = answers[owner]
+        try:
+            plant.command(command)
+        except CommandError:
+            log.rejected_commands += 1
+        if k % every == 0:
+            log.time.append(measurement.time)
+            log.position.append(measurement.position)
+            log.velocity.append(measurement.velocity)
+            log.current.append(measurement.current)
+            log.command.append(np.asarray(command, dtype=float))
+            log.desired.append(reference.position)
+            if measurement.wrench is not None:
+                log.wrench.append(measurement.wrench)
+            for name, (answer, _) in answers.items():
+                log.commands[name].append(np.asarray(answer, dtype=float))
+        plant.step()
+        log.ticks += 1
+        if plant.fault:
+            log.fault = plant.fault
+            break
+    log.measurement_faults = controllers[owner].measurement_faults
+    log.final_state = dict(controllers[owner].last_state)
+    return log
+
+
 def run_parameters(scenario: Scenario, sim: Mapping[str, Any] | None = None,
                    controller: Mapping[str, Any] | None = None) -> Scenario:
     """A copy of ``scenario`` with some parameters replaced (for tests and sweeps)."""
+    primary = {**scenario.controller, **(controller or {})}
+    controllers = {**scenario.controllers, scenario.controller_name: primary} \
+        if scenario.controllers else {}
     return Scenario(scenario.path, {**scenario.sim, **(sim or {})}, scenario.controller_name,
-                    {**scenario.controller, **(controller or {})}, scenario.extra)
+                    primary, scenario.extra, controllers)

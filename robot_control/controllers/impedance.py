@@ -37,13 +37,15 @@ import scipy.linalg.lapack
 
 from robot_control.analysis import multivariable as theory
 from robot_control.analysis.sampled import sampled_pid_loop
+from robot_control.controllers.base import Desired
+from robot_control.controllers.inputs import ServiceInput, TopicInput
 from robot_control.controllers.multivariable import MODEL_PARAMETERS, ModelBasedController
 from robot_control.errors import ConfigError, GainError
 from robot_control.force_sensing import WrenchFilter
 from robot_control.params import ParamSpec, table
 from robot_control.references import REFERENCE_PARAMETERS
 from robot_control.signals import Measurement, ReferenceSample
-from robot_control.task_space import TASK_PARAMETERS, TaskTarget, quaternion_matrix
+from robot_control.task_space import TASK_AXES, TASK_PARAMETERS, TaskTarget, quaternion_matrix
 
 MODES = ('impedance', 'admittance', 'hybrid_impedance', 'hybrid_force_position')
 AXES = ('x', 'y', 'z', 'rx', 'ry', 'rz')
@@ -115,12 +117,30 @@ def admittance_transition(mass: np.ndarray, damping: np.ndarray, stiffness: np.n
     return np.array(phis), np.array(gammas)
 
 
+def target_wrench_parameters(message: Any) -> dict[str, Any]:
+    """``~/target_wrench`` (geometry_msgs/WrenchStamped) as the parameter ``force.target``:
+    F_d on the compliance frame's axes; another frame_id is refused (ValueError)."""
+    frame = message.header.frame_id
+    if frame not in ('', 'world', 'compliance'):
+        raise ValueError(f"frame_id {frame!r}: give F_d in the compliance frame ('' or "
+                         "'compliance')")
+    f, n = message.wrench.force, message.wrench.torque
+    return {'force.target': [float(v) for v in (f.x, f.y, f.z, n.x, n.y, n.z)]}
+
+
 class ImpedanceController(ModelBasedController):
     """Impedance, admittance, hybrid impedance and hybrid force/position control (§6-7)."""
 
     NODE_NAME = 'impedance_controller'
     # the admittance offset (d, d') and the force integral: held while the drives override
     INTEGRATED = ('offset', 'force_integral')
+    INPUTS = (
+        ServiceInput('~/tare', 'tare', 'F/T zeroed at the tick after t={t:.6f} s',
+                     'zero the F/T reading at the next tick (its bias becomes wrench.offset)'),
+        TopicInput('~/target_wrench', 'geometry_msgs/msg/WrenchStamped',
+                   target_wrench_parameters, 'F_d (force.target) on the compliance axes'),
+    )
+    RESET_KEEPS = '; the tare (wrench.offset) is kept'
     PARAMETERS = table([
         *IMPEDANCE_PARAMETERS,
         ParamSpec('allow_unstable', False, '', 'accept gains the checks refuse'),
@@ -237,6 +257,19 @@ class ImpedanceController(ModelBasedController):
         """Zero the F/T reading at the next tick (its bias is ``tared`` after that tick)."""
         self.sensor.tare()
 
+    def parameter_updates(self) -> dict[str, Any]:
+        """A tare's bias, once: ``wrench.offset`` (``param get`` shows it, and it can be
+        given back to a restarted node)."""
+        if self.tared is None:
+            return {}
+        bias, self.tared = self.tared, None
+        return {'wrench.offset': [float(v) for v in bias]}
+
+    @property
+    def warning(self) -> str:
+        """Why tare_at_start did not tare ('' when it did), else the task-space warning."""
+        return self.tare_refused or super().warning
+
     def _tare_at_start(self, reading: np.ndarray) -> None:
         """The first tick: tare, unless an offset is given or the reading says contact."""
         values = self.values
@@ -322,6 +355,13 @@ class ImpedanceController(ModelBasedController):
             'saturated': saturated.astype(float)})
         self.last_state = state
         return voltage
+
+    def desired(self, time: float, reference: ReferenceSample) -> Desired:
+        """The tool target the law follows (TaskTarget.desired: X_d, X_d', X_d'', world
+        axes) and, as its effort, F_d (the wrench to exert on force axes, compliance frame;
+        zero on motion axes) -- not the joint reference, which no mode uses."""
+        return Desired(TASK_AXES[:self.rows], ReferenceSample(*self.task.desired(time)),
+                       self.desired_wrench.copy(), 'world')
 
     def held_state(self) -> dict[str, np.ndarray]:
         """The admittance offset, as held."""

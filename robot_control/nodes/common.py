@@ -136,6 +136,8 @@ def ros_default(spec: ParamSpec) -> Any:
     """The default as a value rclpy can type (an empty list is typed as a double array)."""
     if spec.per_joint or spec.length is not None:  # dynamically typed: None = not set
         return [float(v) for v in spec.default] if spec.default else None
+    if spec.numbers:
+        return [float(v) for v in spec.default] or Parameter.Type.DOUBLE_ARRAY
     if isinstance(spec.default, list):
         return list(spec.default) or Parameter.Type.STRING_ARRAY
     return spec.default
@@ -202,6 +204,13 @@ def fill(message: Any, values: Mapping[str, Any]) -> Any:
         else:
             setattr(message, name, value)
     return message
+
+
+def message_type(name: str) -> type:
+    """'geometry_msgs/msg/WrenchStamped' -> the rclpy message class."""
+    package, kind, type_name = name.split('/')
+    module = __import__(f'{package}.{kind}', fromlist=[type_name])
+    return getattr(module, type_name)
 
 
 def _message_class(field_type: str) -> type:
