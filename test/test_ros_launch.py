@@ -71,9 +71,12 @@ def test_ros2_launch_runs_a_scenario_and_records_a_bag_that_replays_exactly(work
     try:
         while recorded < 1.0 and time.monotonic() < deadline and launch.poll() is None:
             time.sleep(0.5)
-            try:  # a live bag: complete chunks only, no summary until the recorder closes
-                states = read_bag(bag).topic('/joint_states')
-            except BagError:  # not there yet, or no chunk finished yet
+            # a live bag: complete chunks only, no summary until the recorder closes; written
+            # as launch.mcap.partial-PID until then (the recorder renames it once complete)
+            live = next(iter(sorted(workspace.glob(f'{bag.name}.partial-*'))), bag)
+            try:
+                states = read_bag(live).topic('/joint_states')
+            except (BagError, FileNotFoundError):  # not there yet, or no chunk finished yet
                 continue
             recorded = states[-1].stamp_ns * 1e-9 if states else 0.0
     finally:  # whatever happens, the launch and its nodes go
