@@ -120,11 +120,13 @@ def test_run_recorder_section_and_planner_section_are_checked(tmp_path, capsys, 
 # -- plot across a corrupt chunk -------------------------------------------------------------
 
 def corrupted(bag, chunk_number, tmp_path):
-    """A copy of ``bag`` with 50 bytes zeroed inside its ``chunk_number``-th chunk; that
-    chunk's index entry (its message time span)."""
+    """A copy of ``bag`` with 50 bytes zeroed inside its ``chunk_number``-th chunk of ticks
+    (the latched messages -- the descriptions, the static frames -- have a chunk of their own
+    at the first tick's time, before them); that chunk's index entry (its time span)."""
     from mcap.reader import make_reader
     with open(bag, 'rb') as stream:
-        chunk = make_reader(stream).get_summary().chunk_indexes[chunk_number]
+        chunk = [c for c in make_reader(stream).get_summary().chunk_indexes
+                 if c.message_end_time > c.message_start_time][chunk_number]
     data = bytearray(bag.read_bytes())
     middle = chunk.chunk_start_offset + chunk.chunk_length // 2
     data[middle:middle + 50] = bytes(50)
