@@ -65,15 +65,18 @@ def test_ros2_launch_runs_a_scenario_and_records_a_bag_that_replays_exactly(work
     from robot_control.replay import replay
     bag = workspace / 'launch.mcap'
     launch = ros_shell(workspace, f'ros2 launch robot_control sim.launch.py scenario:=pid_step '
-                       f'record:=true bag:={bag}', next_domain())
+                       f'record:=true bag:={bag} rsp:=true', next_domain())
     deadline = time.monotonic() + 120
     recorded = 0.0  # the bag is complete after every chunk: wait for sim time, not wall time
     try:
         while recorded < 1.0 and time.monotonic() < deadline and launch.poll() is None:
             time.sleep(0.5)
-            try:  # a live bag: complete chunks only, no summary until the recorder closes
-                states = read_bag(bag).topic('/joint_states')
-            except BagError:  # not there yet, or no chunk finished yet
+            # a live bag: complete chunks only, no summary until the recorder closes; written
+            # as launch.mcap.partial-PID until then (the recorder renames it once complete)
+            live = next(iter(sorted(workspace.glob(f'{bag.name}.partial-*'))), bag)
+            try:
+                states = read_bag(live).topic('/joint_states')
+            except (BagError, FileNotFoundError):  # not there yet, or no chunk finished yet
                 continue
             recorded = states[-1].stamp_ns * 1e-9 if states else 0.0
     finally:  # whatever happens, the launch and its nodes go
@@ -91,6 +94,14 @@ def test_ros2_launch_runs_a_scenario_and_records_a_bag_that_replays_exactly(work
     assert contents.topic('/joint_states')[0].stamp_ns == 0  # recorded from the first step on
     report = replay(bag, REPO / 'config' / 'pid_step.yaml')
     assert report.ok and report.ticks >= 1000, report.lines()
+    # rsp:=true: robot_state_publisher draws the robot from joint_states (at its 20 Hz of
+    # stamps), sim_bridge's own /tf (every tick) is off; the URDF is in the bag
+    from scene_checks import read_topics
+    scene = read_topics(bag, {'/tf', '/robot_description'})
+    assert scene['/robot_description'] and scene['/robot_description'][0].data.startswith(
+        '<?xml'), output[-3000:]
+    assert 0 < len(scene['/tf']) < report.ticks / 10, len(scene['/tf'])
+    assert {t.child_frame_id for m in scene['/tf'] for t in m.transforms} == {'link1'}
     assert (report.skipped, report.duplicates, report.unpaired, report.repeats,
             report.missing_topics) == ({}, {}, {}, {}, ()), report.lines()
     if HAVE_ROSBAG2:  # the recorder node's bag, as ros2 bag sees it
@@ -112,10 +123,12 @@ def test_ros2_bag_info_and_play_accept_the_embedded_bag(workspace, tmp_path):
     output, _ = info.communicate(timeout=60)
     assert info.returncode == 0, output
     text = ' '.join(output.split())  # whitespace-insensitive
-    assert 'Messages: 1200' in text, output  # 6 topics x 200 ticks
+    assert 'Messages: 1604' in text, output  # 8 topics x 200 ticks, 4 latched once
     assert 'ROS Distro: jazzy' in text, output  # (the rosbag2 metadata record)
     for line in ('/joint_states | Type: sensor_msgs/msg/JointState | Count: 200',
-                 '/wrench | Type: geometry_msgs/msg/WrenchStamped | Count: 200'):
+                 '/wrench | Type: geometry_msgs/msg/WrenchStamped | Count: 200',
+                 '/tf | Type: tf2_msgs/msg/TFMessage | Count: 200',
+                 '/robot_description | Type: std_msgs/msg/String | Count: 1'):
         assert line in text, output
     play = ros_shell(workspace, f'ros2 bag play {bag}', next_domain())
     output, _ = play.communicate(timeout=60)
