@@ -5,7 +5,9 @@ The golden bag ``test/data/golden_single_link_pd.mcap`` was made, from the repos
     .venv/bin/robot-control run config/single_link_step.yaml --duration 0.5 \
         --record test/data/golden_single_link_pd.mcap
 
-(the embedded runner is deterministic: the same command writes the same bytes). Rerun it when
+(the embedded runner is deterministic: the same command writes the same bytes).
+``legacy_single_link_pd_before_urdf.mcap`` is that golden as it was before the bags carried
+the URDF, /tf and the markers (issue 24): old bags must keep replaying. Rerun it when
 the bag format or the single-link scenario changes on purpose. One golden bag per independent
 joint scenario (notes 3-4) was made the same way, 0.3 s each:
 
@@ -78,6 +80,15 @@ def write_ticks(path: Path, ticks, topics=(msgs.TOPIC_JOINT_STATES, DESIRED,
             for topic in (only or {}).get(k, topics):
                 bag.write(topic, body[topic], ns)
     return path
+
+
+def test_a_bag_from_before_the_urdf_and_tf_replays_exactly(single_link):
+    """Issue 24: the bags now carry the URDF, /tf and the markers; one made before replays as
+    it did, as the new golden does."""
+    legacy = replay(DATA / 'legacy_single_link_pd_before_urdf.mcap', single_link, tolerance=1e-12)
+    assert legacy.ok and legacy.ticks == 500
+    new = replay(GOLDEN, single_link, tolerance=1e-12)
+    assert new.ticks == legacy.ticks and new.ok
 
 
 def test_golden_bag_replays_exactly(single_link, capsys):

@@ -246,4 +246,7 @@ def test_the_plant_description_is_read_from_new_bags_and_from_old_ones(tmp_path)
         writer.write(msgs.TOPIC_ROBOT_DESCRIPTION,
                      msgs.string(description_to_json(plant.description)), 0)
     assert plant_description_of_bag(old) == plant.description
-    assert plant_description_of_bag(DATA / 'golden_single_link_pd.mcap') is None  # neither
+    legacy = DATA / 'legacy_single_link_pd_before_urdf.mcap'  # a golden made before issue 24
+    assert plant_description_of_bag(legacy) is None  # neither topic
+    assert plant_description_of_bag(DATA / 'golden_single_link_pd.mcap') == Plant(
+        load_scenario(CONFIG / 'single_link_step.yaml').sim).description
