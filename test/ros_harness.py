@@ -133,9 +133,14 @@ class RosGraph:
 
     def stop(self, process: subprocess.Popen, sig: int = signal.SIGINT,
              timeout: float = 5.0) -> int:
-        """Signal a process and wait; SIGKILL if it will not go."""
+        """Signal a process and wait; SIGKILL if it will not go. The signal goes to its
+        process group (each was started in a session of its own), as Ctrl-C in a terminal
+        does, so what ``ros2 run`` or ``ros2 bag record`` started stops with it."""
         if process.poll() is None:
-            process.send_signal(sig)
+            try:
+                os.killpg(process.pid, sig)
+            except ProcessLookupError:
+                pass
             try:
                 process.wait(timeout)
             except subprocess.TimeoutExpired:
@@ -232,6 +237,10 @@ class RosGraph:
         """Stop every process, then the test node and its context."""
         for _, process in self.processes:
             self.stop(process)
+            try:  # whatever it started and left behind (its group outlives it)
+                os.killpg(process.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
         self.executor.shutdown()
         self.node.destroy_node()
         self.context.try_shutdown()
