@@ -60,6 +60,18 @@ class RunLog:
     # fields of the law's ~/state asked for by ``run(keep_state=...)``, one copy per row
     states: dict[str, list[np.ndarray]] = field(default_factory=dict)
 
+    def add_row(self, measurement: Measurement, command: np.ndarray,
+                reference: ReferenceSample) -> None:
+        """One logged tick: what every run's log holds (the plant's part and the command)."""
+        self.time.append(measurement.time)
+        self.position.append(measurement.position)
+        self.velocity.append(measurement.velocity)
+        self.current.append(measurement.current)
+        self.command.append(np.asarray(command, dtype=float))
+        self.desired.append(reference.position)
+        if measurement.wrench is not None:
+            self.wrench.append(measurement.wrench)
+
     def arrays(self) -> dict[str, np.ndarray]:
         """Every column as a numpy array."""
         out = {k: np.asarray(getattr(self, k)) for k in
@@ -329,14 +341,7 @@ def run(scenario: Scenario, duration: float, record: str | Path | None = None,
                     log.recording_error = (f'recording stopped at t={measurement.time:.3f} s: '
                                            f'{error.strerror or error}')
             if k % every == 0:
-                log.time.append(measurement.time)
-                log.position.append(measurement.position)
-                log.velocity.append(measurement.velocity)
-                log.current.append(measurement.current)
-                log.command.append(np.asarray(command, dtype=float))
-                log.desired.append(reference.position)
-                if measurement.wrench is not None:
-                    log.wrench.append(measurement.wrench)
+                log.add_row(measurement, command, reference)
                 if estimating:
                     log.estimate.append(np.array(getattr(controller, 'theta_hat')))
                 state = controller.last_state
@@ -424,14 +429,7 @@ def run_switching(scenario: Scenario, duration: float, edit: Callable | None = N
         except CommandError:
             log.rejected_commands += 1
         if k % every == 0:
-            log.time.append(measurement.time)
-            log.position.append(measurement.position)
-            log.velocity.append(measurement.velocity)
-            log.current.append(measurement.current)
-            log.command.append(np.asarray(command, dtype=float))
-            log.desired.append(reference.position)
-            if measurement.wrench is not None:
-                log.wrench.append(measurement.wrench)
+            log.add_row(measurement, command, reference)
             for name, (answer, _) in answers.items():
                 log.commands[name].append(np.asarray(answer, dtype=float))
         plant.step()

@@ -382,6 +382,15 @@ def force_error(run: RunRecord) -> Value:
     return None if force is None or target is None else float(np.mean(force) - target)
 
 
+def _steady_force(run: RunRecord) -> tuple[np.ndarray, float] | None:
+    """|F| over the window and its steady value (``_final_force``); None without contact."""
+    force = _force(run)
+    if force is None:
+        return None
+    final = _final_force(run, force)
+    return None if final <= 1e-9 else (force, final)
+
+
 def _final_force(run: RunRecord, force: np.ndarray) -> float:
     """The steady |F|: the mean over the window's last ``options.force_settle`` seconds (default
     its last tenth)."""
@@ -395,12 +404,10 @@ def _final_force(run: RunRecord, force: np.ndarray) -> float:
         'options.force_settle s of the window, default its last tenth), in % of it')
 def force_overshoot(run: RunRecord) -> Value:
     """(max |F| - F_ss) / F_ss x 100 over the window; null without a steady force."""
-    force = _force(run)
-    if force is None:
+    steady = _steady_force(run)
+    if steady is None:
         return None
-    final = _final_force(run, force)
-    if final <= 1e-9:
-        return None
+    force, final = steady
     return float(max(0.0, (np.max(force) - final) / final * 100.0))
 
 
@@ -408,12 +415,10 @@ def force_overshoot(run: RunRecord) -> Value:
         'options.force_band (default 5 %) of the steady |F| (null: never settled)')
 def force_settling_time(run: RunRecord) -> Value:
     """Sim time from the window's start after which |F| stays in the band around F_ss."""
-    force = _force(run)
-    if force is None:
+    steady = _steady_force(run)
+    if steady is None:
         return None
-    final = _final_force(run, force)
-    if final <= 1e-9:
-        return None
+    force, final = steady
     outside = np.nonzero(np.abs(force - final) > float(run.option('force_band', 0.05)) * final)[0]
     if not len(outside):
         return 0.0
@@ -426,12 +431,10 @@ def force_settling_time(run: RunRecord) -> Value:
         '5 % of the steady |F| (a bounce off the surface)')
 def force_dropouts(run: RunRecord) -> Value:
     """Contact-to-no-contact transitions of |F| (threshold 5 % of F_ss) over the window."""
-    force = _force(run)
-    if force is None:
+    steady = _steady_force(run)
+    if steady is None:
         return None
-    final = _final_force(run, force)
-    if final <= 1e-9:
-        return None
+    force, final = steady
     touching = force > 0.05 * final
     return float(np.count_nonzero(touching[:-1] & ~touching[1:]))
 

@@ -282,17 +282,21 @@ def _check_value(spec: ParamSpec, value: Any, n_joints: int, where: str, what: s
         raise _error(where, f'{what}: {error}') from None
 
 
-def load_study(path: str | Path) -> Study:
-    """Read and validate a study file; ConfigError (one line) on the first problem."""
-    path = Path(path)
+def read_document(path: str | Path) -> Any:
+    """A study or tune file's YAML, read as ROS reads parameter files; ConfigError (one line,
+    naming the file) when it cannot be read or parsed."""
     where = str(path)
     try:
-        document = yaml_load(path.read_text())
+        return yaml_load(Path(path).read_text())
     except OSError as error:
         raise _error(where, f'cannot read: {error.strerror}') from None
     except ConfigError as error:
         raise _error(where, str(error)) from None
-    return study_from_document(document, path)
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file; ConfigError (one line) on the first problem."""
+    return study_from_document(read_document(path), Path(path))
 
 
 def study_from_document(document: Any, path: str | Path) -> Study:

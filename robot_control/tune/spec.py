@@ -44,11 +44,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from robot_control.errors import ConfigError
 from robot_control.params import ParamSpec, table
 from robot_control.study.spec import KEYS as STUDY_KEYS
-from robot_control.study.spec import Study, Task, resolve_parameter, study_from_document, \
-    yaml_load
+from robot_control.study.spec import Study, Task, read_document, resolve_parameter, \
+    study_from_document
+from robot_control.study.spec import _error, _number
 from robot_control.study.spec import _modules as study_modules
 
 TUNE_KEYS = ('search', 'objectives', 'constraints', 'trials', 'sampler', 'baselines',
@@ -193,17 +193,6 @@ class Tune:
                 for task in plan.tasks()]
 
 
-def _error(where: str, text: str) -> ConfigError:
-    return ConfigError(f'{where}: {text}')
-
-
-def _number(value: Any, where: str, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not math.isfinite(value):
-        raise _error(where, f'{what}: expected a finite number, got {value!r}')
-    return float(value)
-
-
 def _dimension_body(name: str, body: Any, where: str) -> tuple[float, float, bool, Any]:
     if not isinstance(body, Mapping) or not {'low', 'high'} <= set(body) or \
             set(body) - {'low', 'high', 'log', 'vector'}:
@@ -285,12 +274,7 @@ def load_tune(path: str | Path) -> Tune:
     """Read and validate a tune file; ConfigError (one line) on the first problem."""
     path = Path(path)
     where = str(path)
-    try:
-        document = yaml_load(path.read_text())
-    except OSError as error:
-        raise _error(where, f'cannot read: {error.strerror}') from None
-    except ConfigError as error:
-        raise _error(where, str(error)) from None
+    document = read_document(path)
     if not isinstance(document, Mapping):
         raise _error(where, 'expected a mapping (scenario, search, objectives, ...)')
     known = tuple(k for k in STUDY_KEYS if k != 'metrics') + TUNE_KEYS
