@@ -200,3 +200,22 @@ def test_the_shipped_tunes_are_valid(name):
     shipped = load_tune(CONFIG / 'tuning' / name)
     assert shipped.dimensions and shipped.objectives and shipped.constraints
     assert shipped.baselines  # the report compares with a design, not only the scenario
+
+
+def test_a_kill_between_a_trials_outcome_and_its_tell_counts_it_once(tmp_path):
+    """The race of the kill -9 test made deterministic: a trial left RUNNING with its outcome
+    already stored (the kill came between the two writes) is interrupted on --resume, not a
+    second finished copy of its proposal (it was: 15 distinct proposals in 16 finished)."""
+    import optuna
+    path = tune_file(tmp_path, trials=3, seed=5)
+    out = tmp_path / 'out'
+    tune(path, out)
+    study = optuna.load_study(study_name='tune', storage=f'sqlite:///{out / "tune.db"}')
+    study.enqueue_trial(study.trials[0].params)
+    left = study.ask()  # what a kill leaves: asked, its outcome written, never told
+    left.set_user_attr('outcome', 'ok')
+    summary = tune_resume(path, out)
+    trials = {t.number: t for t in trials_of(out)}
+    assert trials[left.number].state == optuna.trial.TrialState.FAIL
+    assert trials[left.number].user_attrs['outcome'] == 'interrupted'
+    assert summary['counts']['trials'] == 3

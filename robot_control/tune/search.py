@@ -203,6 +203,10 @@ class Search:
         """Trials a kill left RUNNING: told FAIL (interrupted), their proposals queued again."""
         state = self.optuna.trial.TrialState
         for trial in study.get_trials(deepcopy=False, states=(state.RUNNING,)):
+            # (a kill between the trial's outcome and its tell leaves outcome 'ok' on a
+            # RUNNING trial: it is interrupted, its proposal runs again, counted once)
+            self.optuna.trial.Trial(study, trial._trial_id).set_user_attr(
+                'outcome', 'interrupted')
             study.tell(trial.number, state=state.FAIL, skip_if_finished=True)
             study.enqueue_trial(trial.params, user_attrs={'requeued_from': trial.number})
 
