@@ -107,7 +107,8 @@ class TunerNode(Node):
         self.episode: Episode | None = None
         self.last_seen = time.monotonic()  # the last per-tick message, kept or not
         self.sim_status: dict[str, str] = {}
-        self.create_subscription(String, '/robot_description', self._on_description, LATEST)
+        self.create_subscription(String, msgs.TOPIC_PLANT_DESCRIPTION, self._on_description,
+                                 LATEST)
         self.create_subscription(DiagnosticStatus, '/sim_bridge/status', self._on_sim_status,
                                  STREAM)
 
@@ -155,10 +156,21 @@ class TunerNode(Node):
         return '' if result.successful else result.reason
 
     def get(self, node: str, names: list[str]) -> dict[str, Any]:
-        """GetParameters on ``node`` (plain values)."""
+        """GetParameters on ``node`` (plain values). rclpy answers no value at all when one
+        name has none (an empty-list parameter, e.g. sim_bridge's switch.at, is uninitialised
+        to it): then each name is asked alone and the ones without a value are left out."""
         response = self.call(GetParameters, f'{node}/get_parameters',
                              GetParameters.Request(names=names))
-        return {n: _plain(parameter_value_to_python(v)) for n, v in zip(names, response.values)}
+        if len(response.values) == len(names):
+            return {n: _plain(parameter_value_to_python(v))
+                    for n, v in zip(names, response.values)}
+        values = {}
+        for name in names:
+            alone = self.call(GetParameters, f'{node}/get_parameters',
+                              GetParameters.Request(names=[name]))
+            if alone.values:
+                values[name] = _plain(parameter_value_to_python(alone.values[0]))
+        return values
 
     def realtime(self) -> bool:
         """Whether sim_bridge paces itself to the wall clock (asked once)."""
@@ -200,7 +212,8 @@ class TunerNode(Node):
                     search.study.enqueue_trial(trial.params,
                                                user_attrs={'proposed_by': trial.number})
         controller = self.value('controller') or f'/{tune.controller}'
-        self.wait(lambda: self.robot is not None, 30.0, '/robot_description from sim_bridge')
+        self.wait(lambda: self.robot is not None, 30.0,
+                  f'{msgs.TOPIC_PLANT_DESCRIPTION} from sim_bridge')
         self._subscribe(controller)
         self.get_logger().info(f'tuning {controller} with {tune.path.name}: {tune.trials} '
                                f'trials of {tune.study.total} run(s)')
@@ -242,6 +255,8 @@ class TunerNode(Node):
         differ = []
         for name in names:
             spec = SIM_BRIDGE_PARAMETERS[name]
+            if name not in have:  # (no value on the graph: an empty list, as the default)
+                have[name] = []
             try:
                 ours = spec.validate(want[name], n) if want[name] != [] else []
                 theirs = spec.validate(have[name], n) if have[name] != [] else []
