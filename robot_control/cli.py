@@ -447,11 +447,11 @@ def _video(args: argparse.Namespace) -> int:
     select_gl()  # (before MuJoCo is imported: it reads MUJOCO_GL once)
     bag = Path(args.bag)
     output = Path(args.output) if args.output else bag.with_suffix('.mp4')
-    inputs = [bag] + ([Path(args.params)] if args.params else [])
-    from robot_control.outputs import same_file
-    if any(same_file(output, p) for p in inputs):
-        raise ConfigError(f'--output {output}: is an input; an input is never overwritten')
-    _writable(output, 'output')
+    from robot_control.bag import bag_files
+    inputs = {file: 'a file of the bag' for file in bag_files(bag)}
+    if args.params:
+        inputs[Path(args.params)] = 'the parameter file'
+    _writable(output, '--output', {bag: 'the bag', **inputs})
     width, _, height = args.size.partition('x')
     if not (width.isdigit() and height.isdigit()):
         raise ConfigError(f'--size {args.size}: give WIDTHxHEIGHT in pixels, e.g. 640x480')

@@ -53,7 +53,7 @@ from robot_control.errors import ConfigError, RobotControlError
 from robot_control.model import description_from_json
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from robot_control.nodes.common import LATEST, RECORDING, STREAM, declare_table
+from robot_control.nodes.common import LATEST, RECORDING, STREAM, declare_table, plain
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / 'config'
 SERVICE_TIMEOUT = 10.0
@@ -162,14 +162,14 @@ class TunerNode(Node):
         response = self.call(GetParameters, f'{node}/get_parameters',
                              GetParameters.Request(names=names))
         if len(response.values) == len(names):
-            return {n: _plain(parameter_value_to_python(v))
+            return {n: plain(parameter_value_to_python(v))
                     for n, v in zip(names, response.values)}
         values = {}
         for name in names:
             alone = self.call(GetParameters, f'{node}/get_parameters',
                               GetParameters.Request(names=[name]))
             if alone.values:
-                values[name] = _plain(parameter_value_to_python(alone.values[0]))
+                values[name] = plain(parameter_value_to_python(alone.values[0]))
         return values
 
     def realtime(self) -> bool:
@@ -444,12 +444,6 @@ def _state_fields(message: Any) -> dict[str, np.ndarray]:
     for name, value in zip(message.name, message.position):
         out.setdefault(name.split('.')[0], []).append(float(value))
     return {k: np.asarray(v) for k, v in out.items()}
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, (list, tuple)) or type(value).__name__ == 'array':
-        return [v for v in value]
-    return value
 
 
 def _ros_value(value: Any) -> Any:

@@ -56,7 +56,8 @@ def run_study(study_file: str | Path, out: str | Path, engine_name: str = 'pool'
         raise ConfigError('--resume and --force: give one')
     study = load_study(study_file)
     out = Path(out)
-    if out.resolve() == study.path or any(out.resolve() == p for _, p in study.scenarios):
+    from robot_control.outputs import same_file
+    if any(same_file(out, p) for p in [study.path] + [p for _, p in study.scenarios]):
         raise ConfigError(f'--out {out}: is an input; an input is never overwritten')
     if out.exists() and not (resume or force):
         raise ConfigError(f'--out {out}: exists; --resume to finish that study, --force to '

@@ -45,7 +45,8 @@ def _check_out(out: Path, tune: Any, resume: bool) -> None:
     """A new, empty or absent DIR (or with --resume, a tune's DIR); never an input."""
     from robot_control.tune.search import STORAGE_FILE
     inputs = [tune.path] + [p for _, p in tune.study.scenarios]
-    if any(out.resolve() == p for p in inputs):
+    from robot_control.outputs import same_file
+    if any(same_file(out, p) for p in inputs):
         raise ConfigError(f'--out {out}: is an input; an input is never overwritten')
     if resume:
         if not (out / STORAGE_FILE).is_file():
