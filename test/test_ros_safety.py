@@ -80,7 +80,9 @@ def test_kill_of_the_owner_beside_a_refused_node_holds_the_robot(ros_graph):
     held = ros_graph.pause(seen_by=wrench)  # the time the graph holds at, seen here too
     ros_graph.resume()
     ros_graph.spin_for(1.0)  # nothing to wait for: the point is that nothing happens
-    assert wrench.last_stamp() == held  # no step from the refused node's reference
+    # no step from the refused node's reference (in nanoseconds: the stamp reads back from
+    # sec + nanosec as e.g. 3.9290000000000003 where the pause's answer says 3.929)
+    assert round(wrench.last_stamp() * 1e9) == round(held * 1e9)
     assert max(_force(m) for m in wrench.messages if stamp_of(m) > 1.2) <= contact * 1.02
 
 
