@@ -61,9 +61,14 @@ def check_scene_bag(bag: Path, config: Path) -> dict[str, list[Any]]:
     assert named == {(s.parent, s.child) for s in plant.frames.static}
     tf = found[msgs.TOPIC_TF]
     assert tf, 'no /tf'
-    # (a recorder stopped while the graph ran may hold one of the last tick's messages)
-    last = min(max(_ns(m.header.stamp) for m in found[msgs.TOPIC_JOINT_STATES]),
-               max(_ns(m.transforms[0].header.stamp) for m in tf))
+    # (a recorder stopped while the graph ran may hold one of the last tick's messages: the
+    # ticks compared end at the last one every per-tick topic compared here has)
+    arrows = found[msgs.TOPIC_WRENCH_MARKER]
+    ends = [max(_ns(m.header.stamp) for m in found[msgs.TOPIC_JOINT_STATES]),
+            max(_ns(m.transforms[0].header.stamp) for m in tf)]
+    if plant.description.has_ft_sensor and arrows:
+        ends.append(max(_ns(m.header.stamp) for m in arrows))
+    last = min(ends)
     ticks = [_ns(m.header.stamp) for m in found[msgs.TOPIC_JOINT_STATES]
              if _ns(m.header.stamp) <= last]
     assert sorted({_ns(t.header.stamp) for m in tf for t in m.transforms
@@ -75,7 +80,6 @@ def check_scene_bag(bag: Path, config: Path) -> dict[str, list[Any]]:
     assert frames <= links, f'frames not in the URDF: {sorted(frames - links)}'
     assert {c for _, c in plant.frames.moving} <= {c for _, c in named}
     assert found[msgs.TOPIC_ENVIRONMENT], f'no {msgs.TOPIC_ENVIRONMENT}'
-    arrows = found[msgs.TOPIC_WRENCH_MARKER]
     if plant.description.has_ft_sensor:
         assert sorted({_ns(m.header.stamp) for m in arrows if _ns(m.header.stamp) <= last}) \
             == sorted(set(ticks))
